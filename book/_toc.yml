@@ -1,0 +1,6 @@
+format: jb-book
+root: intro
+parts:
+  - caption: Data
+    chapters:
+      - file: executed/01_acquire

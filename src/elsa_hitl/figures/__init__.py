@@ -1,0 +1,1 @@
+"""Figure functions of the book, one per figure, reading saved stage outputs only."""

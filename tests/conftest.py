@@ -1,0 +1,43 @@
+"""Shared fixtures: small simulated sessions and the path to ../shared/data."""
+
+from __future__ import annotations
+
+import dataclasses
+from pathlib import Path
+
+import pytest
+
+from elsa_hitl.acquire import virtual_config
+from elsa_hitl.virtual_participant import SimulatedSession, simulate_session
+
+ROOT = Path(__file__).resolve().parents[1]
+SHARED = ROOT.parent / "shared" / "data"
+
+
+def shared_path(*parts: str) -> Path:
+    """A file under ../shared/data, or skip the test when it is absent (a user's machine)."""
+    path = SHARED.joinpath(*parts)
+    if not path.exists():
+        pytest.skip(f"{path} not present (development data only)")
+    return path
+
+
+@pytest.fixture(scope="session")
+def small_session() -> SimulatedSession:
+    """14 blocks x 30 cycles of the default participant (about 2 s to simulate)."""
+    cfg = virtual_config(n_blocks=14, cycles_per_block=30, rated_cycles=10)
+    return simulate_session(cfg, progress=False)
+
+
+@pytest.fixture(scope="session")
+def default_session() -> SimulatedSession:
+    """The full default participant (53 x 60), simulated once per test run."""
+    return simulate_session(virtual_config(), progress=False)
+
+
+@pytest.fixture()
+def clean_config():
+    """The default configuration without corrupted cycles, few blocks."""
+    return dataclasses.replace(
+        virtual_config(n_blocks=4, cycles_per_block=12, rated_cycles=5, corruption_scale=0.0)
+    )

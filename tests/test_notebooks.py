@@ -1,0 +1,95 @@
+"""Notebook conventions, and the acquire notebook run on an imported (non-virtual) folder."""
+
+import ast
+import json
+import os
+import shutil
+import sys
+
+import pytest
+import yaml
+
+from .conftest import ROOT
+
+NOTEBOOKS = sorted((ROOT / "notebooks").glob("*.ipynb"))
+STAGE_OF = {"01_acquire": "acquire"}
+
+
+def code_cells(path):
+    nb = json.loads(path.read_text())
+    return [c for c in nb["cells"] if c["cell_type"] == "code"]
+
+
+def parameters_of(path):
+    cell = code_cells(path)[0]
+    assert "parameters" in cell["metadata"].get("tags", []), (
+        f"{path.name}: first code cell not tagged"
+    )
+    tree = ast.parse("".join(cell["source"]))
+    return {
+        t.targets[0].id: ast.literal_eval(t.value) for t in tree.body if isinstance(t, ast.Assign)
+    }
+
+
+@pytest.mark.parametrize("path", NOTEBOOKS, ids=lambda p: p.stem)
+def test_parameters_cell_mirrors_params_yaml(path):
+    params = yaml.safe_load((ROOT / "params.yaml").read_text())[STAGE_OF[path.stem]]
+    assert parameters_of(path) == params
+
+
+@pytest.mark.parametrize("path", NOTEBOOKS, ids=lambda p: p.stem)
+def test_notebooks_define_no_functions_and_have_no_outputs(path):
+    for cell in code_cells(path):
+        src = "".join(line for line in cell["source"] if not line.lstrip().startswith("%"))
+        tree = ast.parse(src)
+        assert not [
+            n for n in ast.walk(tree) if isinstance(n, ast.FunctionDef | ast.ClassDef | ast.Lambda)
+        ]
+        assert cell["outputs"] == [] and cell["execution_count"] is None
+
+
+@pytest.mark.pipeline
+def test_acquire_notebook_imports_a_lab_folder(tmp_path):
+    """A lab's recordings (no truth/, no velocity column) run through the same notebook."""
+    import pandas as pd
+    import papermill as pm
+
+    from elsa_hitl.acquire import acquire_virtual, virtual_config
+
+    lab = tmp_path / "lab"
+    raw, _ = acquire_virtual(
+        virtual_config(participant_id="LAB03", n_blocks=4, cycles_per_block=10, rated_cycles=4),
+        lab,
+        progress=False,
+    )
+    shutil.rmtree(raw.folder / "truth")
+    for f in raw.folder.glob("block_*.csv"):
+        pd.read_csv(f).drop(columns="ankle_velocity_dps").to_csv(f, index=False)
+    proj = tmp_path / "proj"
+    (proj / "data").mkdir(parents=True)
+    shutil.copy(ROOT / "dvc.yaml", proj / "dvc.yaml")
+    out = tmp_path / "out.ipynb"
+    env_before = os.environ.get("ELSA_HITL_ROOT")
+    os.environ["ELSA_HITL_ROOT"] = str(proj)
+    try:
+        pm.execute_notebook(
+            str(ROOT / "notebooks" / "01_acquire.ipynb"),
+            str(out),
+            parameters={"source": str(raw.folder)},
+            kernel_name="python3",
+            progress_bar=False,
+            cwd=str(tmp_path),
+        )
+    finally:
+        if env_before is None:
+            del os.environ["ELSA_HITL_ROOT"]
+        else:
+            os.environ["ELSA_HITL_ROOT"] = env_before
+    dest = proj / "data" / "raw" / "LAB03"
+    assert sorted(p.name for p in dest.glob("block_*.csv")) == [
+        f"block_{k:03d}.csv" for k in range(4)
+    ]
+    assert "ankle_velocity_dps" in pd.read_csv(dest / "block_000.csv").columns
+    assert not (dest / "truth").exists()
+    text = out.read_text()
+    assert "imported and validated" in text and sys.executable  # the notebook reported the import

@@ -1,0 +1,103 @@
+"""The DVC pipeline end to end on the default data, in a scratch copy of the project.
+
+Checks: every stage runs to the rendered book; a second `dvc repro` does nothing; forcing the
+acquire stage again reproduces byte-identical outputs (same hashes in dvc.lock); executed
+notebooks carry no timestamps.
+"""
+
+import json
+import os
+import re
+import shutil
+import subprocess
+import sys
+from pathlib import Path
+
+import pytest
+import yaml
+
+from .conftest import ROOT
+
+pytestmark = pytest.mark.pipeline
+
+COPY = [
+    "dvc.yaml",
+    "params.yaml",
+    "notebooks",
+    "src",
+    "book/_config.yml",
+    "book/_toc.yml",
+    "book/intro.md",
+]
+
+
+def run(cmd, cwd, env):
+    proc = subprocess.run(cmd, cwd=cwd, env=env, capture_output=True, text=True, check=False)
+    assert proc.returncode == 0, (
+        f"{' '.join(cmd)} failed:\n{proc.stdout[-3000:]}\n{proc.stderr[-3000:]}"
+    )
+    return proc.stdout + proc.stderr
+
+
+@pytest.fixture(scope="module")
+def project(tmp_path_factory):
+    proj = tmp_path_factory.mktemp("project")
+    for name in COPY:
+        src = ROOT / name
+        dst = proj / name
+        dst.parent.mkdir(parents=True, exist_ok=True)
+        if src.is_dir():
+            shutil.copytree(src, dst, ignore=shutil.ignore_patterns("__pycache__", "*.egg-info"))
+        else:
+            shutil.copy(src, dst)
+    env = dict(os.environ)
+    env["ELSA_HITL_ROOT"] = str(proj)
+    env["PATH"] = f"{Path(sys.executable).parent}{os.pathsep}{env['PATH']}"
+    dvc = [str(Path(sys.executable).parent / "dvc")]
+    run(["git", "init", "-q"], proj, env)
+    run([*dvc, "init", "-q"], proj, env)
+    run([*dvc, "config", "core.analytics", "false"], proj, env)
+    first = run([*dvc, "repro"], proj, env)
+    return proj, env, dvc, first
+
+
+def lock_outs(proj):
+    lock = yaml.safe_load((proj / "dvc.lock").read_text())
+    return {s: [(o["path"], o["md5"]) for o in v["outs"]] for s, v in lock["stages"].items()}
+
+
+def test_repro_builds_the_book(project):
+    proj, _, _, first = project
+    assert "Running stage 'acquire'" in first and "Running stage 'book'" in first
+    html = proj / "book" / "_build" / "html"
+    assert (html / "index.html").is_file() and (html / "executed" / "01_acquire.html").is_file()
+    page = (html / "executed" / "01_acquire.html").read_text()
+    assert page.count("<img") >= 5 and "simulated" in page.lower()
+    assert len(list((proj / "data" / "raw" / "VP01").glob("block_*.csv"))) == 53
+
+
+def test_executed_notebooks_have_no_errors_or_timestamps(project):
+    proj = project[0]
+    for path in (proj / "book" / "executed").glob("*.ipynb"):
+        nb = json.loads(path.read_text())
+        text = path.read_text()
+        assert not re.search(r"20\d\d-\d\d-\d\dT\d\d:\d\d", text), f"{path.name} holds a timestamp"
+        for cell in nb["cells"]:
+            assert all(o.get("output_type") != "error" for o in cell.get("outputs", []))
+
+
+def test_second_repro_does_nothing(project):
+    proj, env, dvc, _ = project
+    before = (proj / "dvc.lock").read_text()
+    second = run([*dvc, "repro"], proj, env)
+    assert "Running stage" not in second
+    assert (proj / "dvc.lock").read_text() == before
+    status = run([*dvc, "status"], proj, env)
+    assert "up to date" in status
+
+
+def test_forced_rerun_is_byte_identical(project):
+    proj, env, dvc, _ = project
+    before = lock_outs(proj)
+    run([*dvc, "repro", "--force", "acquire"], proj, env)
+    assert lock_outs(proj)["acquire"] == before["acquire"]

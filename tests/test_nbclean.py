@@ -55,3 +55,4 @@ def test_strips_timestamps_and_progress_bars_only():
         "100%| not a bar on stdout",
     ]
     assert out["cells"][1]["id"] == "injected-parameters"
+    assert out["cells"][1]["metadata"]["tags"] == ["injected-parameters", "hide-input"]

@@ -42,6 +42,8 @@ def clean_notebook(nb: dict[str, Any]) -> dict[str, Any]:
         meta = cell.get("metadata", {})
         if "injected-parameters" in meta.get("tags", []):
             cell["id"] = "injected-parameters"  # papermill draws a random id for this cell
+            if "hide-input" not in meta["tags"]:
+                meta["tags"].append("hide-input")  # shown in the book behind a toggle
         meta.pop("execution", None)
         cpm = meta.get("papermill")
         if isinstance(cpm, dict):

@@ -1,49 +1,85 @@
 stages:
   acquire:
-    cmd: >-
-      mkdir -p book/executed &&
-      papermill --log-level WARNING notebooks/01_acquire.ipynb book/executed/01_acquire.ipynb
-      -p source "${acquire.source}"
-      -p participant_id "${acquire.participant_id}"
-      -p seed ${acquire.seed}
-      -p n_blocks ${acquire.n_blocks}
-      -p cycles_per_block ${acquire.cycles_per_block}
-      -p rated_cycles ${acquire.rated_cycles}
-      -p mass_kg ${acquire.mass_kg}
-      -p speed_kmh ${acquire.speed_kmh}
-      -p side "${acquire.side}"
-      -p sample_rate_hz ${acquire.sample_rate_hz}
-      -p corruption_scale ${acquire.corruption_scale}
-      -p max_nan_run_s ${acquire.max_nan_run_s} &&
-      python -m elsa_hitl.nbclean book/executed/01_acquire.ipynb
+    cmd: mkdir -p book/executed && papermill --log-level WARNING notebooks/01_acquire.ipynb book/executed/01_acquire.ipynb
+      -p source "${acquire.source}" -p participant_id "${acquire.participant_id}" -p seed ${acquire.seed}
+      -p n_blocks ${acquire.n_blocks} -p cycles_per_block ${acquire.cycles_per_block} -p rated_cycles
+      ${acquire.rated_cycles} -p mass_kg ${acquire.mass_kg} -p speed_kmh ${acquire.speed_kmh} -p side
+      "${acquire.side}" -p sample_rate_hz ${acquire.sample_rate_hz} -p corruption_scale ${acquire.corruption_scale}
+      -p max_nan_run_s ${acquire.max_nan_run_s} && python -m elsa_hitl.nbclean book/executed/01_acquire.ipynb
     deps:
-      - notebooks/01_acquire.ipynb
-      - src/elsa_hitl/acquire.py
-      - src/elsa_hitl/ankle_model.py
-      - src/elsa_hitl/device.py
-      - src/elsa_hitl/healthy.py
-      - src/elsa_hitl/protocol.py
-      - src/elsa_hitl/ratings.py
-      - src/elsa_hitl/rawdata.py
-      - src/elsa_hitl/segmentation.py
-      - src/elsa_hitl/virtual_checks.py
-      - src/elsa_hitl/virtual_participant.py
-      - src/elsa_hitl/figures/acquire.py
-      - src/elsa_hitl/figures/style.py
-      - src/elsa_hitl/resources/healthy_ankle_moreira2021_P1_1kmh.csv
+    - notebooks/01_acquire.ipynb
+    - src/elsa_hitl/acquire.py
+    - src/elsa_hitl/ankle_model.py
+    - src/elsa_hitl/device.py
+    - src/elsa_hitl/healthy.py
+    - src/elsa_hitl/protocol.py
+    - src/elsa_hitl/ratings.py
+    - src/elsa_hitl/rawdata.py
+    - src/elsa_hitl/segmentation.py
+    - src/elsa_hitl/virtual_checks.py
+    - src/elsa_hitl/virtual_participant.py
+    - src/elsa_hitl/figures/acquire.py
+    - src/elsa_hitl/figures/style.py
+    - src/elsa_hitl/resources/healthy_ankle_moreira2021_P1_1kmh.csv
+    - src/elsa_hitl/paths.py
     params:
-      - acquire
+    - acquire
     outs:
-      - data/raw
-      - book/executed/01_acquire.ipynb
-
-  book:
-    cmd: >-
-      jupyter-book build book --warningiserror --keep-going --quiet
+    - data/raw
+    - book/executed/01_acquire.ipynb
+  extract_features:
+    cmd: mkdir -p book/executed data/features && papermill --log-level WARNING notebooks/02_extract_features.ipynb
+      book/executed/02_extract_features.ipynb -p angle_cutoff_hz ${extract_features.angle_cutoff_hz} -p
+      torque_cutoff_hz ${extract_features.torque_cutoff_hz} -p filter_order ${extract_features.filter_order}
+      -p load_threshold_nm ${extract_features.load_threshold_nm} -p bridge_s ${extract_features.bridge_s}
+      -p min_stance_s ${extract_features.min_stance_s} -p match_tol_s ${extract_features.match_tol_s}
+      -p min_state_trust ${extract_features.min_state_trust} -p stride_rel_tol ${extract_features.stride_rel_tol}
+      -p outlier_z ${extract_features.outlier_z} -p min_cycles_for_outliers ${extract_features.min_cycles_for_outliers}
+      && python -m elsa_hitl.nbclean book/executed/02_extract_features.ipynb
     deps:
-      - book/_config.yml
-      - book/_toc.yml
-      - book/intro.md
-      - book/executed/01_acquire.ipynb
+    - notebooks/02_extract_features.ipynb
+    - data/raw
+    - src/elsa_hitl/extract.py
+    - src/elsa_hitl/gait_events.py
+    - src/elsa_hitl/features.py
+    - src/elsa_hitl/rawdata.py
+    - src/elsa_hitl/figures/features.py
+    - src/elsa_hitl/figures/style.py
+    - src/elsa_hitl/paths.py
+    params:
+    - extract_features
     outs:
-      - book/_build/html
+    - data/features
+    - book/executed/02_extract_features.ipynb
+  build_references:
+    cmd: mkdir -p book/executed data/references && papermill --log-level WARNING notebooks/03_build_references.ipynb
+      book/executed/03_build_references.ipynb -p source "${build_references.source}" -p moreira_participants
+      "${build_references.moreira_participants}" -p speed_far_kmh ${build_references.speed_far_kmh} &&
+      python -m elsa_hitl.nbclean book/executed/03_build_references.ipynb
+    deps:
+    - notebooks/03_build_references.ipynb
+    - data/raw
+    - data/features
+    - src/elsa_hitl/references.py
+    - src/elsa_hitl/healthy.py
+    - src/elsa_hitl/resources/references_moreira2021_P1.csv
+    - src/elsa_hitl/resources/healthy_ankle_moreira2021_P1_1kmh.csv
+    - src/elsa_hitl/figures/features.py
+    - src/elsa_hitl/figures/style.py
+    - src/elsa_hitl/paths.py
+    params:
+    - build_references
+    outs:
+    - data/references
+    - book/executed/03_build_references.ipynb
+  book:
+    cmd: jupyter-book build book --warningiserror --keep-going --quiet
+    deps:
+    - book/_config.yml
+    - book/_toc.yml
+    - book/intro.md
+    - book/executed/01_acquire.ipynb
+    - book/executed/02_extract_features.ipynb
+    - book/executed/03_build_references.ipynb
+    outs:
+    - book/_build/html

@@ -14,3 +14,21 @@ acquire:
   sample_rate_hz: 500.0
   corruption_scale: 1.0     # x default rates of missed/double heel strikes and dropouts
   max_nan_run_s: 0.5        # longest run of empty samples accepted on import
+
+extract_features:
+  angle_cutoff_hz: 12.0     # Butterworth low-pass of the angle (zero phase)
+  torque_cutoff_hz: 20.0    # ... and of the torque
+  filter_order: 4
+  load_threshold_nm: 2.0    # |torque| above this: the limb is loaded (stance)
+  bridge_s: 0.35            # unloaded gaps bridged inside stance (rollover zero crossing)
+  min_stance_s: 0.3
+  match_tol_s: 0.04         # state-channel and loading heel strikes closer than this agree
+  min_state_trust: 0.5      # below this share of confirmed heel strikes, ignore fsm_state
+  stride_rel_tol: 0.3       # stride farther than this from the block median: implausible
+  outlier_z: 3.5            # robust z-score of a within-block outlier
+  min_cycles_for_outliers: 8
+
+build_references:
+  source: bundled           # or the root of the published Moreira 2021 ASCII tree
+  moreira_participants: "1" # comma-separated participant numbers of that tree
+  speed_far_kmh: 0.25       # warn when the nearest reference speed is farther than this

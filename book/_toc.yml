@@ -4,3 +4,7 @@ parts:
   - caption: Data
     chapters:
       - file: executed/01_acquire
+  - caption: State
+    chapters:
+      - file: executed/02_extract_features
+      - file: executed/03_build_references

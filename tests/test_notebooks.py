@@ -12,7 +12,11 @@ import yaml
 from .conftest import ROOT
 
 NOTEBOOKS = sorted((ROOT / "notebooks").glob("*.ipynb"))
-STAGE_OF = {"01_acquire": "acquire"}
+STAGE_OF = {
+    "01_acquire": "acquire",
+    "02_extract_features": "extract_features",
+    "03_build_references": "build_references",
+}
 
 
 def code_cells(path):

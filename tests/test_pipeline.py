@@ -68,12 +68,19 @@ def lock_outs(proj):
 
 def test_repro_builds_the_book(project):
     proj, _, _, first = project
-    assert "Running stage 'acquire'" in first and "Running stage 'book'" in first
+    for stage in ("acquire", "extract_features", "build_references", "book"):
+        assert f"Running stage '{stage}'" in first
     html = proj / "book" / "_build" / "html"
-    assert (html / "index.html").is_file() and (html / "executed" / "01_acquire.html").is_file()
+    assert (html / "index.html").is_file()
+    for page in ("01_acquire", "02_extract_features", "03_build_references"):
+        assert (html / "executed" / f"{page}.html").is_file()
+    assert "Figure 5.1" in (html / "executed" / "02_extract_features.html").read_text()
+    assert "Figure 2.1" in (html / "executed" / "03_build_references.html").read_text()
     page = (html / "executed" / "01_acquire.html").read_text()
     assert page.count("<img") >= 5 and "simulated" in page.lower()
     assert len(list((proj / "data" / "raw" / "VP01").glob("block_*.csv"))) == 53
+    assert (proj / "data" / "features" / "cycles.parquet").is_file()
+    assert (proj / "data" / "references" / "references.csv").is_file()
 
 
 def test_executed_notebooks_have_no_errors_or_timestamps(project):

@@ -36,7 +36,9 @@ def test_assistance_grows_with_energy_until_pushy_comfort_drops():
     p = np.tile([PREF.d_pref, 7.0, 35.0], (36, 1))
     f = FeltGait(np.full(36, -3.0), np.full(36, PREF.onset_pref_pct), e)
     comfort, assist = noise_free_scores(p, f, PREF, RatingScale())
-    assert np.all(np.diff(assist) > 0) and np.all(np.diff(np.diff(assist)) < 0)  # diminishing
+    assert np.all(np.diff(assist) > 0)
+    above = e[1:-1] > PREF.assist_mid_j_per_kg
+    assert np.all(np.diff(np.diff(assist))[above] < 0)  # diminishing returns above the midpoint
     pushy = e > PREF.pushy_j_per_kg
     assert np.all(np.diff(comfort[pushy]) < 0) and np.ptp(comfort[~pushy]) == 0
 

@@ -185,9 +185,7 @@ def simulate_cycles(
     at_target = np.zeros(n, bool)
     t_trig = np.full(n, np.nan)
     t_heel = np.full(n, np.nan)
-    t_po_end = np.full(n, np.nan)
     motor0 = np.zeros(n)
-    generating = np.zeros(n, bool)
     phi0 = inputs.theta_hs - inputs.contact_angle
     amp = inputs.progression_amp
     hold = inputs.missed_hs
@@ -300,10 +298,6 @@ def simulate_cycles(
         triggered |= fire
         t_heel = np.where(upd & lifts & np.isnan(t_heel), tn, t_heel)
         heel_off = np.where(upd, free, heel_off)
-        power = -new_tau * new_om
-        generating |= upd & heel_off & (power > 0.0)
-        ends = upd & generating & np.isnan(t_po_end) & (power <= 0.0)
-        t_po_end = np.where(ends, tn, t_po_end)
         at_target |= upd & reach
         th = np.where(write, new_th, th)
         om = np.where(write, new_om, om)
@@ -313,29 +307,46 @@ def simulate_cycles(
     early_win = t_grid[None, :] <= limit[:, None]
     t_mpa = t_grid[np.argmin(np.where(early_win, theta, np.inf), axis=1)]
 
-    # ---- swing: minimum-jerk return to the next heel-strike angle
+    # ---- swing: quintic return to the next heel-strike angle that starts with the toe-off
+    # velocity (no velocity jump) and ends at rest: p(s) = p0 + V s + c3 s^3 + c4 s^4 + c5 s^5
     th_to = th
+    om_to = om
     t_sw = inputs.stride_s - t_stance
-    t_move = ctl.swing_return_fraction * t_sw
-    rel = (t_grid[None, :] - t_stance[:, None]) / t_move[:, None]
-    s = np.clip(rel, 0.0, 1.0)
-    mj = 10 * s**3 - 15 * s**4 + 6 * s**5
-    mjd = (30 * s**2 - 60 * s**3 + 30 * s**4) / t_move[:, None]
-    mjdd = (60 * s - 180 * s**2 + 120 * s**3) / t_move[:, None] ** 2
-    delta = (inputs.theta_hs_next - th_to)[:, None]
+    t_move = (ctl.swing_return_fraction * t_sw)[:, None]
+    s = np.clip((t_grid[None, :] - t_stance[:, None]) / t_move, 0.0, 1.0)
+    big_d = (inputs.theta_hs_next - th_to)[:, None]
+    big_v = om_to[:, None] * t_move
+    c3, c4, c5 = 10 * big_d - 6 * big_v, -15 * big_d + 8 * big_v, 6 * big_d - 3 * big_v
+    pos = big_v * s + c3 * s**3 + c4 * s**4 + c5 * s**5
+    vel = (big_v + 3 * c3 * s**2 + 4 * c4 * s**3 + 5 * c5 * s**4) / t_move
+    acc = (6 * c3 * s + 12 * c4 * s**2 + 20 * c5 * s**3) / t_move**2
+    moving = s < 1.0
+    vel = np.where(moving, vel, 0.0)
+    acc = np.where(moving, acc, 0.0)
     sw = t_grid[None, :] >= t_stance[:, None]
-    theta = np.where(sw, th_to[:, None] + delta * mj, theta)
-    om_sw = delta * mjd
-    omega = np.where(sw, om_sw, omega)
-    tau_sw = -(bod.foot_inertia * RAD_PER_DEG * delta * mjdd + bod.swing_damping * om_sw)
+    theta = np.where(sw, th_to[:, None] + pos, theta)
+    omega = np.where(sw, vel, omega)
+    tau_sw = -(bod.foot_inertia * RAD_PER_DEG * acc + bod.swing_damping * vel)
     # the low-level current loop ramps the stance torque down after toe-off
     tau_to = tau[np.arange(n), np.clip(np.rint(t_stance / dt).astype(int) - 1, 0, n_steps - 1)]
     since_to = np.maximum(t_grid[None, :] - t_stance[:, None], 0.0)
     tau_sw = tau_sw + tau_to[:, None] * np.exp(-since_to / ctl.torque_release_s)
     tau = np.where(sw, tau_sw, tau)
     fsm = np.where(sw, FSM_SWING, fsm).astype(np.int8)
-    # power still positive at toe-off: push-off ends with stance
-    t_po_end = np.where(np.isnan(t_po_end) & ~np.isnan(t_trig), t_stance, t_po_end)
+    # end of push-off generation on the whole trajectory (the torque release after toe-off
+    # included): first sample after the push-off power peak with power <= 0
+    power_all = -tau * omega
+    after_trig = t_grid[None, :] >= np.nan_to_num(t_trig, nan=np.inf)[:, None]
+    j_peak = np.argmax(np.where(after_trig, power_all, -np.inf), axis=1)
+    past_peak = np.arange(n_steps)[None, :] > j_peak[:, None]
+    # stance plus the torque release (swing dorsiflexion by the motor is not push-off)
+    near_stance = t_grid[None, :] <= (t_stance + 6 * ctl.torque_release_s)[:, None]
+    ended = past_peak & near_stance & (power_all <= 0.0)
+    j_last = np.minimum(
+        np.rint((t_stance + 6 * ctl.torque_release_s) / dt).astype(int), n_steps - 1
+    )
+    j_end = np.where(ended.any(axis=1), np.argmax(ended, axis=1), j_last)
+    t_po_end = np.where(np.isnan(t_trig), np.nan, t_grid[j_end])
     no_event = inputs.missed_hs
     return CycleTrajectories(
         dt=dt,

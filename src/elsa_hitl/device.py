@@ -110,7 +110,7 @@ class Actuator:
     reference for a 75 kg user, as Section 8.1.2 reports for powered ankles."""
     spring_theta0: float = 0.0
     """Angle above which the parallel spring is loaded [deg]."""
-    stall_torque: float = 72.0
+    stall_torque: float = 66.0
     """Motor torque available at zero velocity, at the joint [N m]."""
     no_load_velocity: float = 240.0
     """Joint velocity at which the motor torque vanishes (linear torque-speed curve) [deg/s];

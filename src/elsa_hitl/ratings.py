@@ -7,8 +7,8 @@ the parameters and the gait the participant feels over the rated cycles:
   foot slap (a plantarflexion drop deeper than ``slap_deg``), likes push-off that starts at a
   preferred point of stance, and turns down when assistance becomes pushy (push-off energy
   above a share of the healthy reference);
-* perceived assistance grows with push-off energy with diminishing returns, and drops when
-  push-off starts late.
+* perceived assistance grows with push-off energy along a logistic psychometric curve
+  (saturating: diminishing returns at high energy), and drops when push-off starts late.
 
 A score maps the loss or level onto the participant's own range of the scale, blended
 with the previous block's score (carry-over, an anchoring effect of sequential ratings),
@@ -62,8 +62,10 @@ class Preference:
     """Push-off energy above which assistance feels pushy [J/kg]."""
     w_pushy: float = 1.2
     """Comfort loss per 0.05 J/kg above pushy_j_per_kg, squared [-]."""
-    assist_scale_j_per_kg: float = 0.2
-    """Energy scale of the saturating assistance perception 1 - exp(-E / scale) [J/kg]."""
+    assist_mid_j_per_kg: float = 0.12
+    """Push-off energy felt as half of full assistance (logistic psychometric curve) [J/kg]."""
+    assist_width_j_per_kg: float = 0.04
+    """Width of that logistic curve [J/kg]."""
     late_onset_pct: float = 36.0
     """Onset beyond which push-off feels late and less assistive [% of cycle]."""
     w_late: float = 0.6
@@ -94,9 +96,10 @@ def comfort_loss(p: FloatArray, felt: FeltGait, pref: Preference) -> FloatArray:
 
 
 def assistance_level(felt: FeltGait, pref: Preference) -> FloatArray:
-    """Felt assistance in [0, 1): saturating in push-off energy, discounted when late."""
-    energy = np.maximum(felt.push_off_energy_j_per_kg, 0.0)
-    help_ = 1.0 - np.exp(-energy / pref.assist_scale_j_per_kg)
+    """Felt assistance in (0, 1): a logistic psychometric curve of push-off energy (it
+    saturates: diminishing returns above its midpoint), discounted when push-off is late."""
+    energy = felt.push_off_energy_j_per_kg
+    help_ = 1.0 / (1.0 + np.exp(-(energy - pref.assist_mid_j_per_kg) / pref.assist_width_j_per_kg))
     late = pref.w_late * np.maximum(0.0, felt.push_off_onset_pct - pref.late_onset_pct) / 8.0
     return help_ * np.exp(-late)
 

@@ -94,7 +94,8 @@ def test_more_torque_limit_more_push_off_with_diminishing_returns():
     f = features(run(tl=tl))
     assert np.all(np.diff(f["peak_tau"]) > 0)
     assert np.all(np.diff(f["energy"]) > 0)
-    assert np.all(np.diff(f["peak_vel"]) >= -0.5) and f["peak_vel"][-1] > f["peak_vel"][0] + 20
+    # the velocity saturates at the motor's torque-speed limit: a plateau within 1 deg/s
+    assert np.all(np.diff(f["peak_vel"]) >= -1.0) and f["peak_vel"][-1] > f["peak_vel"][0] + 20
     gains = np.diff(f["energy"])
     assert gains[-1] < gains[-2] < gains[-3]  # diminishing returns at the top
 

@@ -72,6 +72,49 @@ stages:
     outs:
     - data/references
     - book/executed/03_build_references.ipynb
+  build_transitions:
+    cmd: mkdir -p book/executed data/transitions && papermill --log-level WARNING notebooks/04_build_transitions.ipynb
+      book/executed/04_build_transitions.ipynb -p min_cycles_per_block ${build_transitions.min_cycles_per_block}
+      && python -m elsa_hitl.nbclean book/executed/04_build_transitions.ipynb
+    deps:
+    - notebooks/04_build_transitions.ipynb
+    - data/features
+    - data/references
+    - src/elsa_hitl/transitions.py
+    - src/elsa_hitl/reward.py
+    - src/elsa_hitl/opi.py
+    - src/elsa_hitl/opi_config.py
+    - src/elsa_hitl/figures/opi.py
+    - src/elsa_hitl/figures/style.py
+    - src/elsa_hitl/paths.py
+    params:
+    - build_transitions
+    outs:
+    - data/transitions
+    - book/executed/04_build_transitions.ipynb
+  train:
+    cmd: mkdir -p book/executed data/models && papermill --log-level WARNING notebooks/05_train.ipynb
+      book/executed/05_train.ipynb -p gamma ${train.gamma} -p n_iterations ${train.n_iterations} -p tol
+      ${train.tol} -p lambda_h ${train.lambda_h} -p alpha ${train.alpha} -p feature_weights "${train.feature_weights}"
+      -p R_a_per_dim_scale "${train.R_a_per_dim_scale}" -p sdp_eps ${train.sdp_eps} -p lambda_reg ${train.lambda_reg}
+      -p cost_shift_margin ${train.cost_shift_margin} -p use_bias ${train.use_bias} -p reward_on "${train.reward_on}"
+      -p state_scaling "${train.state_scaling}" -p small_dataset_transitions ${train.small_dataset_transitions}
+      && python -m elsa_hitl.nbclean book/executed/05_train.ipynb
+    deps:
+    - notebooks/05_train.ipynb
+    - data/transitions
+    - src/elsa_hitl/transitions.py
+    - src/elsa_hitl/reward.py
+    - src/elsa_hitl/opi.py
+    - src/elsa_hitl/opi_config.py
+    - src/elsa_hitl/figures/opi.py
+    - src/elsa_hitl/figures/style.py
+    - src/elsa_hitl/paths.py
+    params:
+    - train
+    outs:
+    - data/models/baseline
+    - book/executed/05_train.ipynb
   book:
     cmd: jupyter-book build book --warningiserror --keep-going --quiet
     deps:
@@ -81,5 +124,7 @@ stages:
     - book/executed/01_acquire.ipynb
     - book/executed/02_extract_features.ipynb
     - book/executed/03_build_references.ipynb
+    - book/executed/04_build_transitions.ipynb
+    - book/executed/05_train.ipynb
     outs:
     - book/_build/html

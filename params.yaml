@@ -32,3 +32,22 @@ build_references:
   source: bundled           # or the root of the published Moreira 2021 ASCII tree
   moreira_participants: "1" # comma-separated participant numbers of that tree
   speed_far_kmh: 0.25       # warn when the nearest reference speed is farther than this
+
+build_transitions:
+  min_cycles_per_block: 5   # blocks with fewer valid cycles are left out of the transitions
+
+train:                      # the baseline of Table 7.1 (OPI settings of Table 6.2)
+  gamma: 0.9
+  n_iterations: 30
+  tol: 0.0001
+  lambda_h: 0.5
+  alpha: 0.5
+  feature_weights: uniform  # or six comma-separated weights w_1..w_6
+  R_a_per_dim_scale: "1,1,1"  # scales on (d_plant, theta_trig, tau_lim)
+  sdp_eps: 1.0e-06
+  lambda_reg: 0.0
+  cost_shift_margin: 0.001
+  use_bias: true
+  reward_on: next           # design decision 1 ("current": U(x_k, u_k) of block k)
+  state_scaling: max_abs    # design decision 2 ("minmax": Section 6.4)
+  small_dataset_transitions: 15  # Figure B.2: the first campaign's size

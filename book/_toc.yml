@@ -8,3 +8,7 @@ parts:
     chapters:
       - file: executed/02_extract_features
       - file: executed/03_build_references
+  - caption: Learning
+    chapters:
+      - file: executed/04_build_transitions
+      - file: executed/05_train

@@ -41,3 +41,27 @@ def clean_config():
     return dataclasses.replace(
         virtual_config(n_blocks=4, cycles_per_block=12, rated_cycles=5, corruption_scale=0.0)
     )
+
+
+@pytest.fixture(scope="session")
+def default_transitions(tmp_path_factory, default_session):
+    """The default participant through extract_features and build_references."""
+    from elsa_hitl.acquire import write_truth
+    from elsa_hitl.extract import ExtractSettings, block_summary, extract_participant
+    from elsa_hitl.rawdata import read_raw, write_raw
+    from elsa_hitl.references import bundled_references, participant_references
+    from elsa_hitl.transitions import build_transition_set, cycle_states
+
+    folder = tmp_path_factory.mktemp("raw_default") / "VP01"
+    write_raw(
+        folder, default_session.participant, default_session.blocks, default_session.telemetry
+    )
+    write_truth(folder / "truth", default_session)
+    raw = read_raw(folder)
+    cycles = extract_participant(raw, ExtractSettings(), progress=False)
+    blocks = block_summary(cycles, raw)
+    stride = float(cycles.loc[cycles["valid"], "stride_s"].median())
+    refs = participant_references(bundled_references(), stride, 75.0, 1.0).assign(
+        participant="VP01"
+    )
+    return build_transition_set(cycle_states(cycles, refs), blocks)

@@ -16,6 +16,8 @@ STAGE_OF = {
     "01_acquire": "acquire",
     "02_extract_features": "extract_features",
     "03_build_references": "build_references",
+    "04_build_transitions": "build_transitions",
+    "05_train": "train",
 }
 
 

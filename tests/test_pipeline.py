@@ -68,11 +68,24 @@ def lock_outs(proj):
 
 def test_repro_builds_the_book(project):
     proj, _, _, first = project
-    for stage in ("acquire", "extract_features", "build_references", "book"):
+    for stage in (
+        "acquire",
+        "extract_features",
+        "build_references",
+        "build_transitions",
+        "train",
+        "book",
+    ):
         assert f"Running stage '{stage}'" in first
     html = proj / "book" / "_build" / "html"
     assert (html / "index.html").is_file()
-    for page in ("01_acquire", "02_extract_features", "03_build_references"):
+    for page in (
+        "01_acquire",
+        "02_extract_features",
+        "03_build_references",
+        "04_build_transitions",
+        "05_train",
+    ):
         assert (html / "executed" / f"{page}.html").is_file()
     assert "Figure 5.1" in (html / "executed" / "02_extract_features.html").read_text()
     assert "Figure 2.1" in (html / "executed" / "03_build_references.html").read_text()
@@ -81,6 +94,10 @@ def test_repro_builds_the_book(project):
     assert len(list((proj / "data" / "raw" / "VP01").glob("block_*.csv"))) == 53
     assert (proj / "data" / "features" / "cycles.parquet").is_file()
     assert (proj / "data" / "references" / "references.csv").is_file()
+    assert (proj / "data" / "models" / "baseline" / "model.json").is_file()
+    train_page = (html / "executed" / "05_train.html").read_text()
+    for fig in ("Figure 8.1", "Figure 8.2", "Figure 8.3", "Figure B.1", "Figure B.2"):
+        assert fig in train_page
 
 
 def test_executed_notebooks_have_no_errors_or_timestamps(project):

@@ -1,0 +1,136 @@
+"""Benchmark of the OPI core on the default data (run after `dvc repro`, reads data/transitions).
+
+Prints, side by side in one run:
+1. one policy-evaluation step fitted both ways, materialised residual rows in cvxpy vs the
+   exact Gram form: both times, their ratio (target >= 500x) and the relative difference of
+   the two S (target < 1e-6);
+2. the full baseline training time (target < 2 s);
+3. 100x the default data (blocks replicated with jitter, about 5,300 blocks): training time
+   and peak memory (target < 60 s, < 2 GB).
+Usage: python benchmarks/bench_opi.py [--skip-materialised]
+"""
+
+from __future__ import annotations
+
+import resource
+import sys
+import time
+import tracemalloc
+
+import cvxpy as cp
+import numpy as np
+
+from elsa_hitl.opi import (
+    SOLVER_OPTIONS,
+    cost_model,
+    fit_normalisers,
+    gram,
+    mu_layout,
+    residual_rows,
+    solve_evaluation,
+    train,
+)
+from elsa_hitl.opi_config import OPIConfig
+from elsa_hitl.paths import data_dir
+from elsa_hitl.transitions import TransitionSet, load_transition_set
+
+
+def materialised_step(
+    data: TransitionSet, config: OPIConfig
+) -> tuple[np.ndarray, float, np.ndarray, np.ndarray]:
+    norm = fit_normalisers(data, config)
+    costs = cost_model(data, norm, config)
+    actions = [np.zeros((len(s), 3)) for s in data.states]
+    t0 = time.perf_counter()
+    R, o = residual_rows(data, norm, costs, actions, config)
+    n = config.n_mu
+    S = cp.Variable((n, n), symmetric=True)
+    r, c = np.triu_indices(n)
+    theta = cp.hstack([S[i, j] for i, j in zip(r, c, strict=True)])
+    _, _, aa = mu_layout(config)
+    k = np.arange(n)[aa]
+    Saa = S[k[0] : k[-1] + 1, k[0] : k[-1] + 1]
+    prob = cp.Problem(
+        cp.Minimize(cp.sum_squares(R @ theta + o)), [Saa - config.sdp_eps * np.eye(3) >> 0]
+    )
+    prob.solve(solver="CLARABEL", **SOLVER_OPTIONS["CLARABEL"])  # same accuracy as the Gram fit
+    assert prob.status in (cp.OPTIMAL, cp.OPTIMAL_INACCURATE), prob.status
+    elapsed = time.perf_counter() - t0
+    S_value = np.asarray(S.value)
+    return S_value, elapsed, R, o
+
+
+def gram_step(data: TransitionSet, config: OPIConfig) -> tuple[np.ndarray, float]:
+    norm = fit_normalisers(data, config)
+    costs = cost_model(data, norm, config)
+    actions = [np.zeros((len(s), 3)) for s in data.states]
+    t0 = time.perf_counter()
+    g = gram(data, norm, costs, actions, config)
+    S, _ = solve_evaluation(g.G, g.lin, g.n_pairs, config)
+    return S, time.perf_counter() - t0
+
+
+def replicate(data: TransitionSet, factor: int, rng: np.random.Generator) -> TransitionSet:
+    states, params, cz, az = [], [], [], []
+    for _ in range(factor):
+        for b, s in enumerate(data.states):
+            states.append(s * (1 + 0.02 * rng.standard_normal(s.shape)))
+            params.append(data.params[b])
+            cz.append(data.comfort_z[b])
+            az.append(data.assistance_z[b])
+    nb = len(data.states)
+    pairs = np.vstack([data.pairs + r * nb for r in range(factor)])
+    return TransitionSet(
+        states,
+        np.array(params),
+        np.array(cz),
+        np.array(az),
+        pairs,
+        np.repeat(data.participant, factor),
+        np.tile(data.block, factor),
+    )
+
+
+def main() -> None:
+    data = load_transition_set(data_dir() / "transitions")
+    config = OPIConfig()
+    print(f"default data: {len(data.pairs)} real transitions, {data.n_pseudo:,} pseudo-transitions")
+    S_g, t_g = gram_step(data, config)
+    if "--skip-materialised" not in sys.argv:
+        S_m, t_m, R, o = materialised_step(data, config)
+        rel = np.linalg.norm(S_g - S_m) / np.linalg.norm(S_m)
+        r, c = np.triu_indices(S_g.shape[0])
+        f_g, f_m = (float(np.sum((R @ S[r, c] + o) ** 2)) for S in (S_g, S_m))
+        print(
+            f"evaluation step: materialised {t_m:8.3f} s | Gram {t_g:8.4f} s | "
+            f"ratio {t_m / t_g:7.0f}x (target >= 500x)"
+        )
+        print(
+            f"relative difference of the two S: {rel:.2e} (target < 1e-6); "
+            f"of their objectives: {abs(f_g - f_m) / f_m:.1e}"
+        )
+    t0 = time.perf_counter()
+    model = train(data, config)
+    n_it, rule = len(model.history.delta), model.history.stop_rule
+    t_train = time.perf_counter() - t0
+    print(f"baseline training: {t_train:.2f} s for {n_it} iterations (target < 2 s), stop: {rule}")
+    big = replicate(data, 100, np.random.default_rng(0))
+    t0 = time.perf_counter()
+    m_big = train(big, config)
+    elapsed = time.perf_counter() - t0
+    # peak memory in a second, traced run (tracing slows numpy down, so it is not timed)
+    tracemalloc.start()
+    train(big, config.replace(n_iterations=3))
+    _, peak = tracemalloc.get_traced_memory()
+    tracemalloc.stop()
+    rss = resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1024
+    print(
+        f"100x data: {len(big.states):,} blocks, {big.n_pseudo:,} pseudo-transitions: "
+        f"{elapsed:.1f} s for {len(m_big.history.delta)} iterations (target < 60 s); "
+        f"peak traced memory {peak / 2**20:.0f} MiB, "
+        f"process max RSS {rss:.0f} MiB (target < 2 GB)"
+    )
+
+
+if __name__ == "__main__":
+    main()

@@ -1,0 +1,185 @@
+"""Figures of the transitions and training chapters: 8.1, 8.2, 8.3, B.1, B.2 and companions."""
+
+from __future__ import annotations
+
+import numpy as np
+import pandas as pd
+from matplotlib.figure import Figure
+from scipy.stats import norm
+
+from ..device import TUNED_PARAMETERS
+from ..features import FEATURES
+from ..opi import History, mu_layout
+from ..opi_config import OPIConfig
+from .style import PARAM_COLORS, SIM_COLOR
+
+
+def fig_action_coverage(
+    actions: np.ndarray,
+    params_from: np.ndarray,
+    half_range: np.ndarray,
+    lo: np.ndarray,
+    hi: np.ndarray,
+) -> Figure:
+    """Real-transition actions (normalised) against the admissible box of their block."""
+    fig = Figure(figsize=(10.0, 3.4), layout="constrained")
+    axes = fig.subplots(1, 3)
+    for i, (ax, name) in enumerate(zip(axes, TUNED_PARAMETERS, strict=True)):
+        x = params_from[:, i]
+        a = actions[:, i] / half_range[i]
+        ax.fill_between(
+            np.sort(x),
+            (lo[:, i] / half_range[i])[np.argsort(x)],
+            (hi[:, i] / half_range[i])[np.argsort(x)],
+            color="#eeeeee",
+            label="admissible (Eq. 5.4)",
+        )
+        ax.plot(x, a, "o", ms=4, color=PARAM_COLORS[name])
+        ax.axhline(0, color="k", lw=0.6)
+        ax.set_xlabel(f"{name} of the block")
+        ax.set_ylabel(f"normalised update of {name}")
+    axes[0].legend(loc="lower left")
+    return fig
+
+
+def fig_state_distributions(states: pd.DataFrame, scale: np.ndarray) -> Figure:
+    """Distributions of the normalised states s / max|s| per feature."""
+    fig = Figure(figsize=(10.0, 3.2), layout="constrained")
+    axes = fig.subplots(1, 6, sharey=True)
+    for i, ax in enumerate(axes):
+        v = states[f"s{i + 1}"].to_numpy(float) / scale[i]
+        ax.hist(v, bins=40, color=SIM_COLOR, alpha=0.8)
+        ax.axvline(0, color="k", lw=0.8)
+        ax.set_xlim(-1.05, 1.05)
+        ax.set_xlabel(f"s{i + 1} ({FEATURES[i]})")
+    axes[0].set_ylabel("cycles")
+    fig.suptitle("normalised states (0 = on the healthy reference)")
+    return fig
+
+
+def fig_8_1(history: History) -> Figure:
+    """Figure 8.1: ||S(i) - S(i-1)||_F per iteration, the retained iterate, the stop."""
+    d = np.asarray(history.delta)
+    it = np.arange(1, d.size + 1)
+    fig = Figure(figsize=(8.0, 4.0), layout="constrained")
+    ax = fig.subplots()
+    ax.semilogy(it, d, "o-", color=SIM_COLOR, ms=4)
+    ax.plot(
+        history.best + 1,
+        d[history.best],
+        "o",
+        ms=11,
+        mfc="none",
+        mec="#1b9e77",
+        mew=2,
+        label=f"S_best: i = {history.best + 1}, ||dS||_F = {d[history.best]:.3g}",
+    )
+    ax.axvline(d.size, color="#d95f02", ls="--", label=f"stop: {history.stop_rule} at i = {d.size}")
+    ax.set_xlabel("OPI iteration i")
+    ax.set_ylabel("||S(i) - S(i-1)||_F")
+    ax.set_title("Figure 8.1 - convergence of the baseline")
+    ax.legend()
+    return fig
+
+
+def fig_b_1(history: History, tol: float, band_factor: float = 2.0) -> Figure:
+    """Figure B.1: the contraction phase and the residual band of ||dS||_F.
+
+    Phase 2 starts at the first iterate within band_factor of the final band level (the
+    median of the last third of the history)."""
+    d = np.asarray(history.delta)
+    it = np.arange(1, d.size + 1)
+    level = float(np.median(d[-max(3, d.size // 3) :]))
+    start = int(np.argmax(d <= band_factor * level)) + 1
+    fig = Figure(figsize=(8.0, 4.0), layout="constrained")
+    ax = fig.subplots()
+    ax.axvspan(0.5, start - 0.5, color="#fde0c5", lw=0, label="phase 1: contraction")
+    ax.axvspan(start - 0.5, d.size + 0.5, color="#d6eaf8", lw=0, label="phase 2: residual band")
+    lo, hi = d[start - 1 :].min(), d[start - 1 :].max()
+    ax.axhspan(lo, hi, color="#2166ac", alpha=0.12, lw=0)
+    ax.semilogy(it, d, "o-", color=SIM_COLOR, ms=4)
+    ax.axhline(tol, color="k", ls=":", lw=0.8, label=f"strict tolerance {tol:g}")
+    ax.set_xlabel("OPI iteration i")
+    ax.set_ylabel("||S(i) - S(i-1)||_F")
+    ax.set_title(f"Figure B.1 - two phases; band [{lo:.3g}, {hi:.3g}]")
+    ax.legend(loc="upper right")
+    return fig
+
+
+def fig_8_2(residuals: np.ndarray) -> Figure:
+    """Figure 8.2: histogram of the Bellman residuals with a fitted Gaussian."""
+    mu, sd = float(residuals.mean()), float(residuals.std())
+    rmse = float(np.sqrt(np.mean(residuals**2)))
+    fig = Figure(figsize=(8.0, 4.0), layout="constrained")
+    ax = fig.subplots()
+    ax.hist(
+        residuals,
+        bins=120,
+        density=True,
+        color=SIM_COLOR,
+        alpha=0.7,
+        label=f"{residuals.size:,} pseudo-transitions",
+    )
+    x = np.linspace(residuals.min(), residuals.max(), 400)
+    ax.plot(
+        x, norm.pdf(x, mu, sd), color="#d95f02", lw=2, label=f"N(mu = {mu:.3f}, sigma = {sd:.3f})"
+    )
+    ax.set_xlabel("Bellman residual e = Q(s, a) - U - gamma Q(s', pi(s'))")
+    ax.set_ylabel("density")
+    ax.set_title(f"Figure 8.2 - Bellman residuals at S_best, RMSE = {rmse:.3f}")
+    ax.legend()
+    return fig
+
+
+def mu_labels(config: OPIConfig) -> list[str]:
+    """Labels of mu: 1, x1..x6, a1..a3."""
+    labels = ["1"] if config.use_bias else []
+    return (
+        labels
+        + [f"x{i + 1}" for i in range(config.n_features)]
+        + [f"a{i + 1}" for i in range(config.n_actions)]
+    )
+
+
+def fig_8_3(S: np.ndarray, config: OPIConfig) -> Figure:
+    """Figure 8.3: the learned S with bias, state and action blocks separated."""
+    labels = mu_labels(config)
+    n = S.shape[0]
+    lim = float(np.abs(S).max())
+    fig = Figure(figsize=(7.5, 6.5), layout="constrained")
+    ax = fig.subplots()
+    im = ax.imshow(S, cmap="RdBu_r", vmin=-lim, vmax=lim)
+    for i in range(n):
+        for j in range(n):
+            ax.text(j, i, f"{S[i, j]:.2f}", ha="center", va="center", fontsize=6.5)
+    bias, ss, _ = mu_layout(config)
+    for edge in ([0.5] if bias is not None else []) + [ss.stop - 0.5]:
+        ax.axhline(edge, color="k", lw=1.5)
+        ax.axvline(edge, color="k", lw=1.5)
+    ax.set_xticks(range(n), labels)
+    ax.set_yticks(range(n), labels)
+    ax.grid(False)
+    fig.colorbar(im, ax=ax, shrink=0.8)
+    ax.set_title("Figure 8.3 - learned S (a1 = d_plant, a2 = theta_trig, a3 = tau_lim updates)")
+    return fig
+
+
+def fig_b_2(small: History, full: History, n_small: int, n_full: int) -> Figure:
+    """Figure B.2: Frobenius histories trained on the first n_small vs all real transitions."""
+    fig = Figure(figsize=(8.0, 4.0), layout="constrained")
+    ax = fig.subplots()
+    for h, n, col in ((small, n_small, "#d95f02"), (full, n_full, SIM_COLOR)):
+        d = np.asarray(h.delta)
+        ax.semilogy(
+            np.arange(1, d.size + 1),
+            d,
+            "o-",
+            ms=3,
+            color=col,
+            label=f"{n} real transitions: S_best {d[h.best]:.3g} at i = {h.best + 1}",
+        )
+    ax.set_xlabel("OPI iteration i")
+    ax.set_ylabel("||S(i) - S(i-1)||_F")
+    ax.set_title("Figure B.2 - histories by dataset size")
+    ax.legend()
+    return fig

@@ -91,10 +91,17 @@ def replicate(data: TransitionSet, factor: int, rng: np.random.Generator) -> Tra
     )
 
 
+# both fits of the comparison run at a tighter accuracy than the library default (1e-10), so
+# that the difference measured is the formulation's, not the solver tolerance's
+TIGHT = {"tol_gap_abs": 1e-13, "tol_gap_rel": 1e-13, "tol_feas": 1e-13, "max_iter": 500}
+
+
 def main() -> None:
     data = load_transition_set(data_dir() / "transitions")
     config = OPIConfig()
     print(f"default data: {len(data.pairs)} real transitions, {data.n_pseudo:,} pseudo-transitions")
+    default_options = dict(SOLVER_OPTIONS["CLARABEL"])
+    SOLVER_OPTIONS["CLARABEL"] = TIGHT
     S_g, t_g = gram_step(data, config)
     if "--skip-materialised" not in sys.argv:
         S_m, t_m, R, o = materialised_step(data, config)
@@ -109,6 +116,7 @@ def main() -> None:
             f"relative difference of the two S: {rel:.2e} (target < 1e-6); "
             f"of their objectives: {abs(f_g - f_m) / f_m:.1e}"
         )
+    SOLVER_OPTIONS["CLARABEL"] = default_options  # training below runs at the library default
     t0 = time.perf_counter()
     model = train(data, config)
     n_it, rule = len(model.history.delta), model.history.stop_rule

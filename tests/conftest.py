@@ -44,13 +44,12 @@ def clean_config():
 
 
 @pytest.fixture(scope="session")
-def default_transitions(tmp_path_factory, default_session):
-    """The default participant through extract_features and build_references."""
+def default_extracted(tmp_path_factory, default_session):
+    """The default participant written, read back and through extract_features:
+    (raw session, cycles, blocks)."""
     from elsa_hitl.acquire import write_truth
     from elsa_hitl.extract import ExtractSettings, block_summary, extract_participant
     from elsa_hitl.rawdata import read_raw, write_raw
-    from elsa_hitl.references import bundled_references, participant_references
-    from elsa_hitl.transitions import build_transition_set, cycle_states
 
     folder = tmp_path_factory.mktemp("raw_default") / "VP01"
     write_raw(
@@ -59,9 +58,19 @@ def default_transitions(tmp_path_factory, default_session):
     write_truth(folder / "truth", default_session)
     raw = read_raw(folder)
     cycles = extract_participant(raw, ExtractSettings(), progress=False)
-    blocks = block_summary(cycles, raw)
+    return raw, cycles, block_summary(cycles, raw)
+
+
+@pytest.fixture(scope="session")
+def default_transitions(default_extracted):
+    """The default participant through build_references and build_transitions."""
+    from elsa_hitl.references import bundled_references, participant_references
+    from elsa_hitl.transitions import build_transition_set, cycle_states
+
+    raw, cycles, blocks = default_extracted
     stride = float(cycles.loc[cycles["valid"], "stride_s"].median())
-    refs = participant_references(bundled_references(), stride, 75.0, 1.0).assign(
-        participant="VP01"
+    mass, speed = raw.participant.mass_kg, raw.participant.speed_kmh
+    refs = participant_references(bundled_references(), stride, mass, speed).assign(
+        participant=raw.participant.id
     )
     return build_transition_set(cycle_states(cycles, refs), blocks)

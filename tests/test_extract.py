@@ -3,22 +3,8 @@
 import numpy as np
 import pytest
 
-from elsa_hitl.acquire import write_truth
-from elsa_hitl.extract import REASONS, ExtractSettings, block_summary, extract_participant
+from elsa_hitl.extract import REASONS, ExtractSettings, extract_participant
 from elsa_hitl.features import FEATURES
-from elsa_hitl.rawdata import read_raw, write_raw
-
-
-@pytest.fixture(scope="module")
-def default_extracted(tmp_path_factory, default_session):
-    folder = tmp_path_factory.mktemp("raw") / "VP01"
-    write_raw(
-        folder, default_session.participant, default_session.blocks, default_session.telemetry
-    )
-    write_truth(folder / "truth", default_session)
-    raw = read_raw(folder)
-    cycles = extract_participant(raw, ExtractSettings(), progress=False)
-    return raw, cycles, block_summary(cycles, raw)
 
 
 def test_default_participant_mostly_valid(default_extracted):

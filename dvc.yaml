@@ -22,6 +22,7 @@ stages:
     - src/elsa_hitl/figures/style.py
     - src/elsa_hitl/resources/healthy_ankle_moreira2021_P1_1kmh.csv
     - src/elsa_hitl/paths.py
+    - src/elsa_hitl/resources/ankle_torque_quesada2016_falisse.csv
     params:
     - acquire
     outs:

@@ -60,3 +60,22 @@ def test_bad_export_folder_is_reported(tmp_path):
     pd.DataFrame({"x": [1]}).to_csv(tmp_path / "T1" / "angles.csv", index=False)
     with pytest.raises(ValueError, match=r"angles.csv: missing column\(s\) \['St1_Ankle_X'\]"):
         load_moreira_csv_export(tmp_path)
+
+
+def test_bundled_prosthesis_profiles_rederive_from_shared_data():
+    from elsa_hitl.healthy import bundled_prosthesis_profiles, derive_prosthesis_profiles
+
+    mat = shared_path("falisse_3dpredictsim", "ExperimentalData.mat")
+    pd.testing.assert_frame_equal(
+        derive_prosthesis_profiles(mat), bundled_prosthesis_profiles(), atol=1e-5
+    )
+
+
+def test_prosthesis_profiles_are_push_off_shaped():
+    from elsa_hitl.healthy import bundled_prosthesis_profiles, torque_shape_landmarks
+
+    p = bundled_prosthesis_profiles()
+    for col in [c for c in p.columns if c.startswith("quesada_")]:
+        peak, end = torque_shape_landmarks(p["percent"].to_numpy(), p[col].to_numpy())
+        assert 44 <= peak <= 54 and 56 <= end <= 66  # peak near 50 %, back to zero near 60 %
+        assert 1.2 <= p[col].max() <= 1.8  # N m/kg, plantarflexion positive

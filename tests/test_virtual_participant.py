@@ -118,6 +118,13 @@ def test_default_participant_meets_design_targets(tmp_path, default_session):
     checks = calibration_checks(
         gait_summary(raw), default_session.truth_cycles, default_session.truth_blocks, 75.0
     )
+    from elsa_hitl.figures.acquire import normalised_cycles
+    from elsa_hitl.healthy import bundled_prosthesis_profiles
+    from elsa_hitl.virtual_checks import prosthesis_shape_checks
+
+    cycles = normalised_cycles(raw)
+    tau = raw.blocks["tau_lim"].to_numpy()[cycles["block"]]
+    checks += prosthesis_shape_checks(cycles, tau, bundled_prosthesis_profiles())
     failed = [(c.name, c.value) for c in checks if not c.ok]
     assert not failed
 

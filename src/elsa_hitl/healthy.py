@@ -196,3 +196,52 @@ def stance_shapes(curves: pd.DataFrame, n: int = 401) -> StanceShapes:
         u_cop_at_ankle=u_cross,
         gamma=gamma,
     )
+
+
+BUNDLED_PROSTHESIS = "ankle_torque_quesada2016_falisse.csv"
+
+
+def derive_prosthesis_profiles(experimental_data_mat: Path) -> pd.DataFrame:
+    """Quesada, Caputo and Collins (2016) emulator ankle-torque profiles and the Falisse adult
+    walking ankle angle, from 3dpredictsim's ExperimentalData.mat (MIT licence).
+
+    Returns 100 rows (0-99 % of the cycle): `quesada_1..6` [N m/kg, plantarflexion positive;
+    stored negative in the file], `falisse_angle_deg` (mean), `falisse_moment_nm_per_kg`
+    (mean ankle moment / 62 kg, plantarflexion positive).
+    """
+    from scipy.io import loadmat
+
+    if not experimental_data_mat.is_file():
+        raise FileNotFoundError(f"{experimental_data_mat}: file not found")
+    data = loadmat(experimental_data_mat, simplify_cells=True)["ExperimentalData"]
+    quesada = -np.asarray(data["Quesada_2016_SuppData"]["ankleTorqueData"]["all"], dtype=float)
+    q = data["Q"]["subject1"]["Qs"]
+    angle = np.asarray(q["mean"], dtype=float)[:, list(q["colheaders"]).index("ankle_angle")]
+    t = data["Torques"]["subject1"]
+    moment = np.asarray(t["mean"], dtype=float).reshape(100, -1)[
+        :, list(t["colheaders"]).index("ankle_angle")
+    ]
+    out = pd.DataFrame({"percent": np.arange(100, dtype=float)})
+    for k in range(quesada.shape[1]):
+        out[f"quesada_{k + 1}"] = quesada[:, k]
+    out["falisse_angle_deg"] = angle
+    out["falisse_moment_nm_per_kg"] = -moment / 62.0
+    return out.round(5)
+
+
+def bundled_prosthesis_profiles() -> pd.DataFrame:
+    """The bundled table of derive_prosthesis_profiles (see its docstring for the sources)."""
+    ref = resources.files("elsa_hitl") / "resources" / BUNDLED_PROSTHESIS
+    with ref.open("r") as fh:
+        return pd.read_csv(fh)
+
+
+def torque_shape_landmarks(
+    percent: NDArray[np.float64], torque: NDArray[np.float64]
+) -> tuple[float, float]:
+    """(% of cycle of the peak plantarflexion torque, % where it falls back below 5 % of the
+    peak after it) of one torque-over-the-cycle curve."""
+    i = int(np.argmax(torque))
+    after = np.flatnonzero(torque[i:] < 0.05 * torque[i])
+    end = float(percent[i + after[0]]) if after.size else float(percent[-1])
+    return float(percent[i]), end

@@ -150,3 +150,47 @@ def checks_table(checks: list[Check]) -> pd.DataFrame:
             "within": ["yes" if c.ok else "NO" for c in checks],
         }
     )
+
+
+def prosthesis_shape_checks(
+    cycles: dict[str, np.ndarray], tau_of_cycle: np.ndarray, profiles: pd.DataFrame
+) -> list[Check]:
+    """Shape of the push-off torque at high tau_lim against Quesada et al. (2016)'s emulator
+    profiles: peak timing, end of push-off torque, and correlation with their mean shape.
+
+    `cycles` from figures.acquire.normalised_cycles; tau_of_cycle (n_cycles,) [N m].
+    """
+    from .healthy import torque_shape_landmarks
+
+    pct = profiles["percent"].to_numpy(float)
+    cols = [c for c in profiles.columns if c.startswith("quesada_")]
+    marks = np.array([torque_shape_landmarks(pct, profiles[c].to_numpy(float)) for c in cols])
+    high = tau_of_cycle >= 55.0
+    if not high.any():
+        high = tau_of_cycle >= np.quantile(tau_of_cycle, 0.8)
+    mean = cycles["torque_per_kg"][high].mean(axis=0)
+    peak, end = torque_shape_landmarks(cycles["percent"], mean)
+    r = float(
+        np.corrcoef(
+            np.interp(pct, cycles["percent"], mean), profiles[cols].to_numpy(float).mean(axis=1)
+        )[0, 1]
+    )
+    lo_p, hi_p = marks[:, 0].min(), marks[:, 0].max()
+    lo_e, hi_e = marks[:, 1].min(), marks[:, 1].max()
+    return [
+        Check(
+            "push-off torque peak at high tau_lim [% of cycle]",
+            f"{lo_p:.0f}-{hi_p:.0f} (Quesada 2016)",
+            peak,
+            lo_p - 3,
+            hi_p + 3,
+        ),
+        Check(
+            "push-off torque back below 5 % of peak [% of cycle]",
+            f"{lo_e:.0f}-{hi_e:.0f} (Quesada 2016)",
+            end,
+            lo_e - 3,
+            hi_e + 3,
+        ),
+        Check("correlation with the mean Quesada 2016 torque shape", ">= 0.9", r, 0.9, 1.0),
+    ]

@@ -188,3 +188,45 @@ def fig_ratings(blocks: pd.DataFrame) -> Figure:
     ax_s.set_ylim(-0.5, 10.5)
     ax_s.set_title("colour: tau_lim", fontsize=9)
     return fig
+
+
+def fig_against_prosthesis(
+    cycles: dict[str, np.ndarray], tau_lim: np.ndarray, profiles: pd.DataFrame
+) -> Figure:
+    """Mean simulated torque per kg by tau_lim band against the Quesada et al. (2016)
+    prosthesis-emulator profiles and the Falisse et al. healthy adult moment."""
+    fig = Figure(figsize=(8.0, 4.2), layout="constrained")
+    ax = fig.subplots()
+    pct = profiles["percent"].to_numpy(float)
+    for i, c in enumerate(col for col in profiles.columns if col.startswith("quesada_")):
+        ax.plot(
+            pct,
+            profiles[c],
+            color="#999999",
+            lw=1,
+            label="Quesada 2016 emulator profiles" if i == 0 else None,
+        )
+    ax.plot(
+        pct,
+        profiles["falisse_moment_nm_per_kg"],
+        color=HEALTHY_COLOR,
+        lw=2,
+        ls="--",
+        label="healthy adult (Falisse), normal speed",
+    )
+    bands = [(10, 25), (25, 40), (40, 55), (55, 61)]
+    colors = ["#c6dbef", "#6baed6", "#2171b5", "#08306b"]
+    for (lo, hi), col in zip(bands, colors, strict=True):
+        sel = (tau_lim >= lo) & (tau_lim < hi)
+        if sel.any():
+            ax.plot(
+                cycles["percent"],
+                cycles["torque_per_kg"][sel].mean(axis=0),
+                color=col,
+                lw=2,
+                label=f"simulated, tau_lim {lo}-{min(hi, 60)} N m",
+            )
+    ax.set_xlabel("gait cycle [%]")
+    ax.set_ylabel("ankle moment [N m/kg] (plantarflexion +)")
+    ax.legend(fontsize=7)
+    return fig

@@ -34,6 +34,7 @@ test: $(STAMP) lint  ## install, lint, type-check and run every test (notebooks 
 bench: $(STAMP)
 	PATH="$(CURDIR)/$(BIN):$$PATH" $(BIN)/python benchmarks/bench_acquire.py
 	PATH="$(CURDIR)/$(BIN):$$PATH" $(BIN)/python benchmarks/bench_opi.py
+	PATH="$(CURDIR)/$(BIN):$$PATH" $(BIN)/python benchmarks/bench_validate.py
 
 clean:
 	rm -rf book/_build book/executed/*.ipynb data/raw

@@ -116,6 +116,40 @@ stages:
     outs:
     - data/models/baseline
     - book/executed/05_train.ipynb
+  validate:
+    cmd: mkdir -p book/executed data/metrics && papermill --log-level WARNING notebooks/06_validate.ipynb
+      book/executed/06_validate.ipynb -p cv_folds ${validate.cv_folds} -p sensitivity_rel ${validate.sensitivity_rel}
+      -p saturation_tol ${validate.saturation_tol} -p seed ${validate.seed} && python -m elsa_hitl.nbclean
+      book/executed/06_validate.ipynb
+    deps:
+    - notebooks/06_validate.ipynb
+    - data/models/baseline
+    - data/transitions
+    - src/elsa_hitl/validate.py
+    - src/elsa_hitl/opi.py
+    - src/elsa_hitl/opi_config.py
+    - src/elsa_hitl/transitions.py
+    - src/elsa_hitl/figures/opi.py
+    - src/elsa_hitl/figures/style.py
+    - src/elsa_hitl/paths.py
+    params:
+    - validate
+    outs:
+    - book/executed/06_validate.ipynb
+    metrics:
+    - data/metrics/baseline.json:
+        cache: false
+    plots:
+    - data/metrics/baseline_sensitivity_cdf.csv:
+        cache: false
+        x: sensitivity
+        y: cdf
+    - data/metrics/baseline_residual_histogram.csv:
+        cache: false
+        x: residual
+        y: count
+    - data/metrics/baseline_cv.csv:
+        cache: false
   book:
     cmd: jupyter-book build book --warningiserror --keep-going --quiet
     deps:
@@ -127,5 +161,6 @@ stages:
     - book/executed/03_build_references.ipynb
     - book/executed/04_build_transitions.ipynb
     - book/executed/05_train.ipynb
+    - book/executed/06_validate.ipynb
     outs:
     - book/_build/html

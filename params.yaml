@@ -51,3 +51,9 @@ train:                      # the baseline of Table 7.1 (OPI settings of Table 6
   reward_on: next           # design decision 1 ("current": U(x_k, u_k) of block k)
   state_scaling: max_abs    # design decision 2 ("minmax": Section 6.4)
   small_dataset_transitions: 15  # Figure B.2: the first campaign's size
+
+validate:
+  cv_folds: 5               # grouped by real transition (design decision 6)
+  sensitivity_rel: 0.02     # perturbation sd / feature sd (design decision 7)
+  saturation_tol: 1.0e-06   # normalised distance to a bound that counts as saturated
+  seed: 20240601

@@ -12,3 +12,4 @@ parts:
     chapters:
       - file: executed/04_build_transitions
       - file: executed/05_train
+      - file: executed/06_validate

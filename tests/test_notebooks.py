@@ -18,6 +18,7 @@ STAGE_OF = {
     "03_build_references": "build_references",
     "04_build_transitions": "build_transitions",
     "05_train": "train",
+    "06_validate": "validate",
 }
 
 

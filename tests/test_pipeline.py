@@ -74,6 +74,7 @@ def test_repro_builds_the_book(project):
         "build_references",
         "build_transitions",
         "train",
+        "validate",
         "book",
     ):
         assert f"Running stage '{stage}'" in first
@@ -85,6 +86,7 @@ def test_repro_builds_the_book(project):
         "03_build_references",
         "04_build_transitions",
         "05_train",
+        "06_validate",
     ):
         assert (html / "executed" / f"{page}.html").is_file()
     assert "Figure 5.1" in (html / "executed" / "02_extract_features.html").read_text()
@@ -95,6 +97,9 @@ def test_repro_builds_the_book(project):
     assert (proj / "data" / "features" / "cycles.parquet").is_file()
     assert (proj / "data" / "references" / "references.csv").is_file()
     assert (proj / "data" / "models" / "baseline" / "model.json").is_file()
+    metrics = json.loads((proj / "data" / "metrics" / "baseline.json").read_text())
+    assert metrics["improvement_violations"] == 0 and metrics["cv_folds"] == 5
+    assert "Figure 8.4" in (html / "executed" / "06_validate.html").read_text()
     train_page = (html / "executed" / "05_train.html").read_text()
     for fig in ("Figure 8.1", "Figure 8.2", "Figure 8.3", "Figure B.1", "Figure B.2"):
         assert fig in train_page

@@ -167,8 +167,13 @@ class CostModel:
     """Per block: per-state reward part when the state is the next one."""
 
 
-def cost_model(data: TransitionSet, norm: Normalisers, config: OPIConfig) -> CostModel:
-    """Rewards of Eqs. 5.6-5.8 split into block and state parts, and the cost shift (5.10)."""
+def cost_model(
+    data: TransitionSet, norm: Normalisers, config: OPIConfig, c_shift: float | None = None
+) -> CostModel:
+    """Rewards of Eqs. 5.6-5.8 split into block and state parts, and the cost shift (5.10).
+
+    c_shift: a shift fitted elsewhere (validation folds use the training folds' own);
+    by default the shift of Eq. 5.10 on `data`."""
     w = np.asarray(config.feature_weights, float)
     lam = config.lambda_h
     R = config.action_cost
@@ -186,7 +191,8 @@ def cost_model(data: TransitionSet, norm: Normalisers, config: OPIConfig) -> Cos
     zero = [np.zeros(len(s)) for s in data.states]
     h_cur, h_nxt = (zero, pen) if config.reward_on == "next" else (pen, zero)
     best = max(float(g[t] + h_cur[k].max() + h_nxt[j].max()) for t, (k, j) in enumerate(data.pairs))
-    return CostModel(cost_shift(best, config.cost_shift_margin), g, h_cur, h_nxt)
+    shift = cost_shift(best, config.cost_shift_margin) if c_shift is None else float(c_shift)
+    return CostModel(shift, g, h_cur, h_nxt)
 
 
 # --------------------------------------------------------------------------- policy improvement

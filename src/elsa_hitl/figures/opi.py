@@ -183,3 +183,71 @@ def fig_b_2(small: History, full: History, n_small: int, n_full: int) -> Figure:
     ax.set_title("Figure B.2 - histories by dataset size")
     ax.legend()
     return fig
+
+
+def fig_8_4(metrics: dict[str, float]) -> Figure:
+    """Figure 8.4: saturation rate per parameter, split by lower and upper bound."""
+    fig = Figure(figsize=(7.0, 3.8), layout="constrained")
+    ax = fig.subplots()
+    x = np.arange(len(TUNED_PARAMETERS))
+    lower = [100 * metrics[f"saturation_{p}_lower"] for p in TUNED_PARAMETERS]
+    upper = [100 * metrics[f"saturation_{p}_upper"] for p in TUNED_PARAMETERS]
+    b1 = ax.bar(x, lower, color="#6baed6", label="at the lower bound")
+    b2 = ax.bar(x, upper, bottom=lower, color="#08519c", label="at the upper bound")
+    for i, (lo, up) in enumerate(zip(lower, upper, strict=True)):
+        ax.text(i, lo + up + 1, f"{lo + up:.1f} %", ha="center", fontsize=9)
+    ax.set_xticks(x, [f"delta {p}" for p in TUNED_PARAMETERS])
+    ax.set_ylabel("states with a saturated update [%]")
+    ax.set_ylim(0, 110)
+    ax.set_title(
+        "Figure 8.4 - saturation; at least one parameter: "
+        f"{100 * metrics['saturated_at_least_one']:.1f} %"
+    )
+    ax.legend(handles=[b1, b2], loc="upper right")
+    return fig
+
+
+def fig_8_5(sensitivity: np.ndarray) -> Figure:
+    """Figure 8.5: CDF of ||delta a|| / ||delta s|| with median, p95 and max marked."""
+    s = np.sort(sensitivity)
+    cdf = np.arange(1, s.size + 1) / s.size
+    med, p95, mx = np.median(s), np.quantile(s, 0.95), s.max()
+    fig = Figure(figsize=(8.0, 4.0), layout="constrained")
+    ax = fig.subplots()
+    ax.plot(s, cdf, color=SIM_COLOR, lw=2)
+    for v, name, col in (
+        (med, "median", "#1b9e77"),
+        (p95, "p95", "#d95f02"),
+        (mx, "max", "#7570b3"),
+    ):
+        ax.axvline(v, color=col, ls="--", label=f"{name} = {v:.2f}")
+    ax.set_xscale("log")
+    ax.set_xlabel("sensitivity ||delta a|| / ||delta s|| (normalised units)")
+    ax.set_ylabel("share of states")
+    ax.set_title("Figure 8.5 - policy sensitivity to a 2 % feature perturbation")
+    ax.legend(loc="lower right")
+    return fig
+
+
+def fig_greedy_vs_data(actions: np.ndarray, data_actions: np.ndarray) -> Figure:
+    """Greedy updates over every state against the dataset's updates, per parameter."""
+    fig = Figure(figsize=(10.0, 3.3), layout="constrained")
+    axes = fig.subplots(1, 3)
+    for i, (ax, name) in enumerate(zip(axes, TUNED_PARAMETERS, strict=True)):
+        lo = min(actions[:, i].min(), data_actions[:, i].min())
+        hi = max(actions[:, i].max(), data_actions[:, i].max())
+        bins = np.linspace(lo, hi, 30)
+        ax.hist(
+            data_actions[:, i], bins=bins, alpha=0.6, color="#999999", label="dataset", density=True
+        )
+        ax.hist(
+            actions[:, i],
+            bins=bins,
+            alpha=0.6,
+            color=PARAM_COLORS[name],
+            label="greedy policy",
+            density=True,
+        )
+        ax.set_xlabel(f"update of {name}")
+    axes[0].legend()
+    return fig

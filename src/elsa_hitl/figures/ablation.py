@@ -1,0 +1,167 @@
+"""Figures of the ablation chapters: 8.6-8.10, C.1, E.1, F.1, F.2, G.1, G.2."""
+
+from __future__ import annotations
+
+from typing import Any
+
+import numpy as np
+from matplotlib.figure import Figure
+
+from ..device import TUNED_PARAMETERS
+from ..features import FEATURES
+from .opi import mu_labels
+from .style import PARAM_COLORS, SIM_COLOR
+
+
+def _configs(run: dict[str, Any]) -> list[tuple[str, dict[str, Any]]]:
+    out = [("baseline", run["baseline"][1])]
+    out += [(name, result) for name, _, _, result in run["variants"]]
+    return out
+
+
+def fig_saturation_by_config(run: dict[str, Any], title: str) -> Figure:
+    """Figure 8.7: saturation per parameter and at least one, per configuration."""
+    cfgs = _configs(run)
+    fig = Figure(figsize=(9.0, 4.0), layout="constrained")
+    ax = fig.subplots()
+    width = 0.8 / len(cfgs)
+    labels = [*TUNED_PARAMETERS, ">= 1 dim"]
+    x = np.arange(len(labels))
+    for i, (name, res) in enumerate(cfgs):
+        m = res["metrics"]
+        vals = [100 * m[f"saturation_{p}"] for p in TUNED_PARAMETERS] + [
+            100 * m["saturated_at_least_one"]
+        ]
+        ax.bar(x + (i - (len(cfgs) - 1) / 2) * width, vals, width, label=name)
+    ax.set_xticks(x, labels)
+    ax.set_ylabel("saturated states [%]")
+    ax.set_title(title)
+    ax.legend(fontsize=7)
+    return fig
+
+
+def fig_sensitivity_cdfs(run: dict[str, Any], title: str) -> Figure:
+    """Figures 8.8 / F.2: sensitivity CDFs of the baseline and the variants."""
+    fig = Figure(figsize=(8.0, 4.0), layout="constrained")
+    ax = fig.subplots()
+    for name, res in _configs(run):
+        s = np.sort(res["arrays"]["sensitivity"])
+        ax.plot(
+            np.maximum(s, 1e-6),
+            np.arange(1, s.size + 1) / s.size,
+            lw=2 if name == "baseline" else 1.2,
+            label=f"{name} (p95 {np.quantile(s, 0.95):.2f})",
+        )
+    ax.set_xscale("log")
+    ax.set_xlabel("sensitivity ||delta a|| / ||delta s||")
+    ax.set_ylabel("share of states")
+    ax.set_title(title)
+    ax.legend(fontsize=7)
+    return fig
+
+
+def fig_saturation_budget(run: dict[str, Any], title: str) -> Figure:
+    """Figure 8.9: saturation budget (sum over parameters) per configuration, by parameter."""
+    cfgs = _configs(run)
+    fig = Figure(figsize=(8.0, 4.0), layout="constrained")
+    ax = fig.subplots()
+    bottom = np.zeros(len(cfgs))
+    for p in TUNED_PARAMETERS:
+        vals = np.array([100 * res["metrics"][f"saturation_{p}"] for _, res in cfgs])
+        ax.bar([n for n, _ in cfgs], vals, bottom=bottom, color=PARAM_COLORS[p], label=p)
+        bottom += vals
+    ax.set_ylabel("saturation budget [% summed over parameters]")
+    ax.set_title(title)
+    ax.legend()
+    ax.tick_params(axis="x", labelrotation=20)
+    return fig
+
+
+def fig_s_differences(run: dict[str, Any], title: str, only: list[str] | None = None) -> Figure:
+    """Figures C.1 / E.1 / 8.10: S_variant - S_baseline heatmaps on a shared colour scale."""
+    base_model = run["baseline"][0]
+    chosen = [(n, m) for n, _, m, _ in run["variants"] if only is None or n in only]
+    diffs = [m.S - base_model.S for _, m in chosen]
+    lim = max(float(np.abs(d).max()) for d in diffs) or 1.0
+    labels = mu_labels(base_model.config)
+    fig = Figure(figsize=(4.2 * len(chosen), 4.2), layout="constrained")
+    axes = np.atleast_1d(fig.subplots(1, len(chosen)))
+    for ax, (name, _), d in zip(axes, chosen, diffs, strict=True):
+        im = ax.imshow(d, cmap="RdBu_r", vmin=-lim, vmax=lim)
+        ax.set_xticks(range(len(labels)), labels, fontsize=7)
+        ax.set_yticks(range(len(labels)), labels, fontsize=7)
+        ax.grid(False)
+        ax.set_title(f"{name} - baseline", fontsize=9)
+    fig.colorbar(im, ax=list(axes), shrink=0.8)
+    fig.suptitle(title)
+    return fig
+
+
+def fig_feature_contributions(before: np.ndarray, after: np.ndarray, title: str) -> Figure:
+    """Figure F.1: per-feature share of the feature cost term, uniform W vs the preset."""
+    fig = Figure(figsize=(8.0, 3.8), layout="constrained")
+    ax = fig.subplots()
+    x = np.arange(len(FEATURES))
+    ax.bar(x - 0.2, 100 * before, 0.4, color="#999999", label="W uniform (baseline)")
+    ax.bar(x + 0.2, 100 * after, 0.4, color=SIM_COLOR, label="inverse-variance preset")
+    ax.axhline(100 / len(FEATURES), color="k", ls="--", lw=0.8, label="uniform target 16.7 %")
+    ax.set_xticks(x, list(FEATURES))
+    ax.set_ylabel("share of the feature term [%]")
+    ax.set_title(title)
+    ax.legend(fontsize=8)
+    return fig
+
+
+def fig_regulariser_share(run: dict[str, Any], title: str) -> Figure:
+    """Figure G.1: data-fit vs Tikhonov shares of the policy-evaluation objective."""
+    names, fit, reg = [], [], []
+    for name, value, model, res in run["variants"]:
+        sse = float(np.sum(np.square(res["arrays"]["residuals"])))
+        r = float(value) * float(np.sum(np.square(model.S)))
+        names.append(name.split("=")[-1])
+        fit.append(sse / (sse + r))
+        reg.append(r / (sse + r))
+    fig = Figure(figsize=(8.0, 3.8), layout="constrained")
+    ax = fig.subplots()
+    ax.bar(names, 100 * np.array(fit), color=SIM_COLOR, label="data fit")
+    ax.bar(
+        names, 100 * np.array(reg), bottom=100 * np.array(fit), color="#7570b3", label="regulariser"
+    )
+    ax.set_xlabel("lambda_reg")
+    ax.set_ylabel("share of the objective [%]")
+    ax.set_title(title)
+    ax.legend()
+    return fig
+
+
+def fig_histories(run: dict[str, Any], title: str) -> Figure:
+    """Figure G.2: ||dS||_F histories of every configuration, S_best starred."""
+    fig = Figure(figsize=(8.0, 4.0), layout="constrained")
+    ax = fig.subplots()
+    for name, model in [("baseline", run["baseline"][0])] + [
+        (n, m) for n, _, m, _ in run["variants"]
+    ]:
+        d = np.asarray(model.history.delta)
+        line = ax.semilogy(np.arange(1, d.size + 1), d, lw=1.2, label=name)[0]
+        ax.plot(model.history.best + 1, d[model.history.best], "*", ms=10, color=line.get_color())
+    ax.set_xlabel("OPI iteration i")
+    ax.set_ylabel("||S(i) - S(i-1)||_F")
+    ax.set_title(title)
+    ax.legend(fontsize=7, ncols=2)
+    return fig
+
+
+def fig_8_6(effects: dict[str, tuple[str, float]]) -> Figure:
+    """Figure 8.6: net effect (pp) of each axis's most impactful value on the share of
+    states with at least one saturated parameter."""
+    axes_ = list(effects)
+    vals = [effects[a][1] for a in axes_]
+    fig = Figure(figsize=(8.0, 3.8), layout="constrained")
+    ax = fig.subplots()
+    colors = ["#1b9e77" if v < 0 else "#d95f02" for v in vals]
+    bars = ax.barh([f"{a} = {effects[a][0]}" for a in axes_], vals, color=colors)
+    ax.bar_label(bars, fmt="%+.1f pp", padding=2, fontsize=8)
+    ax.axvline(0, color="k", lw=0.8)
+    ax.set_xlabel("change of the >= 1-saturated share vs the baseline [pp] (negative = better)")
+    ax.set_title("Figure 8.6 - most impactful value of each axis")
+    return fig

@@ -150,6 +150,81 @@ stages:
         y: count
     - data/metrics/baseline_cv.csv:
         cache: false
+  ablate:
+    foreach: ${ablations}
+    do:
+      cmd: mkdir -p book/executed data/models/ablations data/metrics/ablations && papermill --log-level
+        WARNING notebooks/07_ablation.ipynb book/executed/07_ablation_${key}.ipynb -p axis ${key} -p values
+        "${item}" -p gamma ${train.gamma} -p n_iterations ${train.n_iterations} -p tol ${train.tol} -p
+        lambda_h ${train.lambda_h} -p alpha ${train.alpha} -p feature_weights "${train.feature_weights}"
+        -p R_a_per_dim_scale "${train.R_a_per_dim_scale}" -p sdp_eps ${train.sdp_eps} -p lambda_reg ${train.lambda_reg}
+        -p cost_shift_margin ${train.cost_shift_margin} -p use_bias ${train.use_bias} -p reward_on "${train.reward_on}"
+        -p state_scaling "${train.state_scaling}" -p cv_folds ${validate.cv_folds} -p sensitivity_rel
+        ${validate.sensitivity_rel} -p saturation_tol ${validate.saturation_tol} -p seed ${validate.seed}
+        && python -m elsa_hitl.nbclean book/executed/07_ablation_${key}.ipynb
+      deps:
+      - notebooks/07_ablation.ipynb
+      - data/transitions
+      - data/models/baseline
+      - src/elsa_hitl/ablation.py
+      - src/elsa_hitl/validate.py
+      - src/elsa_hitl/opi.py
+      - src/elsa_hitl/opi_config.py
+      - src/elsa_hitl/transitions.py
+      - src/elsa_hitl/reward.py
+      - src/elsa_hitl/figures/ablation.py
+      - src/elsa_hitl/figures/opi.py
+      - src/elsa_hitl/figures/style.py
+      - src/elsa_hitl/paths.py
+      params:
+      - ablations.${key}
+      - train
+      - validate
+      outs:
+      - data/models/ablations/${key}
+      - book/executed/07_ablation_${key}.ipynb
+      metrics:
+      - data/metrics/ablations/${key}.json:
+          cache: false
+  retain:
+    cmd: mkdir -p book/executed data/models && papermill --log-level WARNING notebooks/08_retain.ipynb
+      book/executed/08_retain.ipynb -p min_gain ${retain.min_gain} -p tolerance ${retain.tolerance} -p
+      gamma ${train.gamma} -p n_iterations ${train.n_iterations} -p tol ${train.tol} -p lambda_h ${train.lambda_h}
+      -p alpha ${train.alpha} -p feature_weights "${train.feature_weights}" -p R_a_per_dim_scale "${train.R_a_per_dim_scale}"
+      -p sdp_eps ${train.sdp_eps} -p lambda_reg ${train.lambda_reg} -p cost_shift_margin ${train.cost_shift_margin}
+      -p use_bias ${train.use_bias} -p reward_on "${train.reward_on}" -p state_scaling "${train.state_scaling}"
+      -p cv_folds ${validate.cv_folds} -p sensitivity_rel ${validate.sensitivity_rel} -p saturation_tol
+      ${validate.saturation_tol} -p seed ${validate.seed} && python -m elsa_hitl.nbclean book/executed/08_retain.ipynb
+    deps:
+    - notebooks/08_retain.ipynb
+    - data/transitions
+    - data/metrics/baseline.json
+    - data/metrics/ablations/feature_weights.json
+    - data/metrics/ablations/R_a_per_dim_scale.json
+    - data/metrics/ablations/gamma.json
+    - data/metrics/ablations/lambda_reg.json
+    - data/metrics/ablations/lambda_h.json
+    - data/metrics/ablations/alpha.json
+    - src/elsa_hitl/ablation.py
+    - src/elsa_hitl/validate.py
+    - src/elsa_hitl/opi.py
+    - src/elsa_hitl/opi_config.py
+    - src/elsa_hitl/transitions.py
+    - src/elsa_hitl/reward.py
+    - src/elsa_hitl/figures/ablation.py
+    - src/elsa_hitl/figures/opi.py
+    - src/elsa_hitl/figures/style.py
+    - src/elsa_hitl/paths.py
+    params:
+    - retain
+    - train
+    - validate
+    outs:
+    - data/models/retained
+    - book/executed/08_retain.ipynb
+    metrics:
+    - data/metrics/retained.json:
+        cache: false
   book:
     cmd: jupyter-book build book --warningiserror --keep-going --quiet
     deps:
@@ -162,5 +237,12 @@ stages:
     - book/executed/04_build_transitions.ipynb
     - book/executed/05_train.ipynb
     - book/executed/06_validate.ipynb
+    - book/executed/07_ablation_feature_weights.ipynb
+    - book/executed/07_ablation_R_a_per_dim_scale.ipynb
+    - book/executed/07_ablation_gamma.ipynb
+    - book/executed/07_ablation_lambda_reg.ipynb
+    - book/executed/07_ablation_lambda_h.ipynb
+    - book/executed/07_ablation_alpha.ipynb
+    - book/executed/08_retain.ipynb
     outs:
     - book/_build/html

@@ -57,3 +57,15 @@ validate:
   sensitivity_rel: 0.02     # perturbation sd / feature sd (design decision 7)
   saturation_tol: 1.0e-06   # normalised distance to a bound that counts as saturated
   seed: 20240601
+
+ablations:                  # Table 7.1, one factor at a time from the `train` baseline;
+  feature_weights: inverse_variance   # values separated by ';'
+  R_a_per_dim_scale: "1,1,5;1,3,5;1,5,5"
+  gamma: "0.80;0.85;0.95"
+  lambda_reg: "1e-5;1e-4;1e-3;1e-2;1e-1;1;10"
+  lambda_h: "0;0.25;0.75;1"
+  alpha: "0;0.25;0.75;1"
+
+retain:
+  min_gain: 0.05            # adopt a value only if a principal diagnostic improves by 5 % ...
+  tolerance: 0.02           # ... and none of them, nor relative RMSE or overfit ratio, worsens by 2 %

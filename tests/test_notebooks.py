@@ -19,6 +19,8 @@ STAGE_OF = {
     "04_build_transitions": "build_transitions",
     "05_train": "train",
     "06_validate": "validate",
+    "07_ablation": ("train", "validate"),
+    "08_retain": ("retain", "train", "validate"),
 }
 
 
@@ -40,8 +42,17 @@ def parameters_of(path):
 
 @pytest.mark.parametrize("path", NOTEBOOKS, ids=lambda p: p.stem)
 def test_parameters_cell_mirrors_params_yaml(path):
-    params = yaml.safe_load((ROOT / "params.yaml").read_text())[STAGE_OF[path.stem]]
-    assert parameters_of(path) == params
+    all_params = yaml.safe_load((ROOT / "params.yaml").read_text())
+    sections = STAGE_OF[path.stem]
+    sections = (sections,) if isinstance(sections, str) else sections
+    params: dict[str, object] = {}
+    for name in sections:
+        params.update(all_params[name])
+    params.pop("small_dataset_transitions", None) if path.stem != "05_train" else None
+    found = parameters_of(path)
+    if path.stem == "07_ablation":  # one stage per axis: the default axis and its values
+        assert found.pop("values") == all_params["ablations"][found.pop("axis")]
+    assert found == params
 
 
 @pytest.mark.parametrize("path", NOTEBOOKS, ids=lambda p: p.stem)

@@ -261,3 +261,13 @@ def test_trained_model_saves_and_loads_to_the_same_policy(tmp_path):
     assert (tmp_path / "m" / "model.json").read_text() == (
         model.save(tmp_path / "n") or (tmp_path / "n" / "model.json").read_text()
     )
+
+
+def test_config_from_params_reads_command_line_booleans():
+    from elsa_hitl.opi import config_from_params
+
+    assert config_from_params(use_bias="true").use_bias is True
+    assert config_from_params(use_bias="false").use_bias is False
+    assert config_from_params(R_a_per_dim_scale="1,1,5").R_a_per_dim_scale == (1.0, 1.0, 5.0)
+    with pytest.raises(ValueError, match="needs 6 values"):
+        config_from_params(feature_weights="1,2")

@@ -75,6 +75,9 @@ def test_repro_builds_the_book(project):
         "build_transitions",
         "train",
         "validate",
+        "ablate@gamma",
+        "ablate@R_a_per_dim_scale",
+        "retain",
         "book",
     ):
         assert f"Running stage '{stage}'" in first
@@ -87,6 +90,8 @@ def test_repro_builds_the_book(project):
         "04_build_transitions",
         "05_train",
         "06_validate",
+        "07_ablation_lambda_reg",
+        "08_retain",
     ):
         assert (html / "executed" / f"{page}.html").is_file()
     assert "Figure 5.1" in (html / "executed" / "02_extract_features.html").read_text()
@@ -100,6 +105,10 @@ def test_repro_builds_the_book(project):
     metrics = json.loads((proj / "data" / "metrics" / "baseline.json").read_text())
     assert metrics["improvement_violations"] == 0 and metrics["cv_folds"] == 5
     assert "Figure 8.4" in (html / "executed" / "06_validate.html").read_text()
+    assert "Figure G.2" in (html / "executed" / "07_ablation_lambda_reg.html").read_text()
+    assert "Figure 8.6" in (html / "executed" / "08_retain.html").read_text()
+    retained = json.loads((proj / "data" / "metrics" / "retained.json").read_text())
+    assert retained["improvement_violations"] == 0
     train_page = (html / "executed" / "05_train.html").read_text()
     for fig in ("Figure 8.1", "Figure 8.2", "Figure 8.3", "Figure B.1", "Figure B.2"):
         assert fig in train_page

@@ -394,3 +394,67 @@ def save_axis(run: dict[str, Any], models_dir: Any, metrics_path: Any) -> dict[s
     metrics_path.parent.mkdir(parents=True, exist_ok=True)
     metrics_path.write_text(json.dumps(clean, indent=1, sort_keys=True) + "\n")
     return clean
+
+
+AXIS_INFO: dict[str, dict[str, str]] = {
+    "R_a_per_dim_scale": {
+        "title": "Action-cost rescaling R_a",
+        "thesis": "Section 8.2, Figures 8.7-8.9, Appendix C",
+    },
+    "lambda_h": {
+        "title": "Human/prosthesis balance lambda_h",
+        "thesis": "Section 8.3, Table 8.1, Figure 8.10",
+    },
+    "alpha": {"title": "Comfort/assistance balance alpha", "thesis": "Appendix D, Table D.1"},
+    "gamma": {"title": "Discount factor gamma", "thesis": "Appendix E, Table E.1, Figure E.1"},
+    "feature_weights": {
+        "title": "Feature weights W",
+        "thesis": "Appendix F, Table F.1, Figures F.1-F.2",
+    },
+    "lambda_reg": {
+        "title": "Tikhonov regularisation lambda_reg",
+        "thesis": "Appendix G, Table G.1, Figures G.1-G.2",
+    },
+}
+"""Chapter titles and the thesis material each axis regenerates."""
+
+
+def retained_config(
+    baseline: OPIConfig,
+    decisions: list[dict[str, Any]],
+    data: TransitionSet | None = None,
+    norm: Normalisers | None = None,
+) -> OPIConfig:
+    """The baseline with every adopted value applied (Table 8.2); data and norm are needed
+    only when the inverse-variance preset is adopted."""
+    cfg = baseline
+    for row in decisions:
+        if row["decision"] != "adopt":
+            continue
+        axis, value = row["axis"], row["value"]
+        if axis == "R_a_per_dim_scale":
+            cfg = cfg.replace(R_a_per_dim_scale=tuple(float(s) for s in str(value).split(",")))
+        elif axis == "feature_weights":
+            if data is None or norm is None:
+                raise ValueError(
+                    "adopting the inverse-variance preset needs the data and normalisers"
+                )
+            cfg = cfg.replace(feature_weights=inverse_variance_weights(data, norm, baseline))
+        else:
+            cfg = cfg.replace(**{axis: float(value)})
+    return cfg
+
+
+def most_impactful(
+    baseline: dict[str, float],
+    axis_metrics: dict[str, dict[Any, dict[str, float]]],
+    key: str = "saturated_at_least_one",
+) -> dict[str, tuple[str, float]]:
+    """Per axis, the value with the largest |change| of `key` and that change in percentage
+    points (Figure 8.6)."""
+    out = {}
+    for axis, by_value in axis_metrics.items():
+        changes = {v: 100 * (m[key] - baseline[key]) for v, m in by_value.items()}
+        best = max(changes, key=lambda v: abs(changes[v]))
+        out[axis] = (str(best), float(changes[best]))
+    return out

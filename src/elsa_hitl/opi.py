@@ -585,6 +585,8 @@ def config_from_params(
     feature_weights: "uniform" or six comma-separated weights; R_a_per_dim_scale: three
     comma-separated scales on (d_plant, theta_trig, tau_lim).
     """
+    if isinstance(use_bias, str):  # DVC renders booleans as "true"/"false" on the command line
+        use_bias = use_bias.strip().lower() in ("true", "1", "yes")
     weights = (
         (1.0,) * 6
         if feature_weights == "uniform"

@@ -1,0 +1,40 @@
+"""Benchmark: the whole ablation campaign (23 configurations, each validated with 5-fold
+CV) with the library alone, no notebooks (target < 60 s). Run after `dvc repro`.
+Usage: python benchmarks/bench_ablation.py
+"""
+
+from __future__ import annotations
+
+import time
+
+from elsa_hitl.ablation import TABLE_7_1, run_axis
+from elsa_hitl.opi import config_from_params, train
+from elsa_hitl.paths import data_dir
+from elsa_hitl.transitions import load_transition_set
+from elsa_hitl.validate import ValidationSettings, validate
+
+
+def main() -> None:
+    data = load_transition_set(data_dir() / "transitions")
+    baseline = config_from_params()
+    settings = ValidationSettings(seed=20240601)
+    t0 = time.perf_counter()
+    model = train(data, baseline)
+    validate(model, data, settings)
+    times = {"baseline": time.perf_counter() - t0}
+    n = 1
+    for axis, values in TABLE_7_1.items():
+        t = time.perf_counter()
+        run = run_axis(axis, ";".join(str(v) for v in values), baseline, data, settings, model)
+        times[axis] = time.perf_counter() - t
+        n += len(run["variants"])
+    total = sum(times.values())
+    print(" | ".join(f"{k} {v:.1f} s" for k, v in times.items()))
+    print(
+        f"campaign: {n} configurations in {total:.1f} s (target < 60 s); "
+        f"{total / n:.2f} s per configuration incl. 5-fold CV (axes also re-validate the baseline)"
+    )
+
+
+if __name__ == "__main__":
+    main()

@@ -23,6 +23,7 @@ stages:
     - src/elsa_hitl/resources/healthy_ankle_moreira2021_P1_1kmh.csv
     - src/elsa_hitl/paths.py
     - src/elsa_hitl/resources/ankle_torque_quesada2016_falisse.csv
+    - src/elsa_hitl/gait_events.py
     params:
     - acquire
     outs:

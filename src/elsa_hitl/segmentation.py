@@ -8,7 +8,7 @@ from __future__ import annotations
 import numpy as np
 from numpy.typing import NDArray
 
-from .ankle_model import FSM_EARLY_STANCE, FSM_SWING
+from .gait_events import fsm_heel_strike_indices
 
 
 def fsm_heel_strikes(t_s: NDArray[np.float64], fsm: NDArray[np.float64]) -> NDArray[np.float64]:
@@ -16,9 +16,7 @@ def fsm_heel_strikes(t_s: NDArray[np.float64], fsm: NDArray[np.float64]) -> NDAr
 
     Empty samples (NaN) never count as a transition. Shapes: t_s, fsm (n,) -> (n_hs,).
     """
-    prev, cur = fsm[:-1], fsm[1:]
-    hs = (prev == FSM_SWING) & (cur == FSM_EARLY_STANCE)
-    return np.asarray(t_s[1:][hs], dtype=float)
+    return np.asarray(t_s[fsm_heel_strike_indices(fsm)], dtype=float)
 
 
 def clean_cycles(

@@ -5,7 +5,7 @@ VENV := .venv
 BIN := $(VENV)/bin
 STAMP := $(VENV)/.installed
 
-.PHONY: all install repro book test lint bench clean
+.PHONY: all install repro book test lint bench check-book clean
 
 all: repro  ## install, then run the whole DAG to the rendered book
 
@@ -36,6 +36,10 @@ bench: $(STAMP)
 	PATH="$(CURDIR)/$(BIN):$$PATH" $(BIN)/python benchmarks/bench_opi.py
 	PATH="$(CURDIR)/$(BIN):$$PATH" $(BIN)/python benchmarks/bench_validate.py
 	PATH="$(CURDIR)/$(BIN):$$PATH" $(BIN)/python benchmarks/bench_ablation.py
+	PATH="$(CURDIR)/$(BIN):$$PATH" $(BIN)/python benchmarks/bench_repro.py
+
+check-book: $(STAMP)  ## open the built book in headless Chromium and check every page
+	$(BIN)/python scripts/check_book.py book/_build/html
 
 clean:
 	rm -rf book/_build book/executed/*.ipynb data/raw

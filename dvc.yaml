@@ -48,6 +48,10 @@ stages:
     - src/elsa_hitl/figures/features.py
     - src/elsa_hitl/figures/style.py
     - src/elsa_hitl/paths.py
+    - src/elsa_hitl/ankle_model.py
+    - src/elsa_hitl/device.py
+    - src/elsa_hitl/healthy.py
+    - src/elsa_hitl/references.py
     params:
     - extract_features
     outs:
@@ -69,6 +73,12 @@ stages:
     - src/elsa_hitl/figures/features.py
     - src/elsa_hitl/figures/style.py
     - src/elsa_hitl/paths.py
+    - src/elsa_hitl/ankle_model.py
+    - src/elsa_hitl/device.py
+    - src/elsa_hitl/extract.py
+    - src/elsa_hitl/features.py
+    - src/elsa_hitl/gait_events.py
+    - src/elsa_hitl/rawdata.py
     params:
     - build_references
     outs:
@@ -89,6 +99,8 @@ stages:
     - src/elsa_hitl/figures/opi.py
     - src/elsa_hitl/figures/style.py
     - src/elsa_hitl/paths.py
+    - src/elsa_hitl/device.py
+    - src/elsa_hitl/features.py
     params:
     - build_transitions
     outs:
@@ -112,10 +124,13 @@ stages:
     - src/elsa_hitl/figures/opi.py
     - src/elsa_hitl/figures/style.py
     - src/elsa_hitl/paths.py
+    - src/elsa_hitl/device.py
+    - src/elsa_hitl/features.py
     params:
     - train
     outs:
     - data/models/baseline
+    - data/models/small_dataset
     - book/executed/05_train.ipynb
   validate:
     cmd: mkdir -p book/executed data/metrics && papermill --log-level WARNING notebooks/06_validate.ipynb
@@ -133,6 +148,10 @@ stages:
     - src/elsa_hitl/figures/opi.py
     - src/elsa_hitl/figures/style.py
     - src/elsa_hitl/paths.py
+    - src/elsa_hitl/device.py
+    - src/elsa_hitl/features.py
+    - src/elsa_hitl/reward.py
+    - src/elsa_hitl/thesis_numbers.py
     params:
     - validate
     outs:
@@ -177,6 +196,9 @@ stages:
       - src/elsa_hitl/figures/opi.py
       - src/elsa_hitl/figures/style.py
       - src/elsa_hitl/paths.py
+      - src/elsa_hitl/device.py
+      - src/elsa_hitl/features.py
+      - src/elsa_hitl/thesis_numbers.py
       params:
       - ablations.${key}
       - train
@@ -216,6 +238,9 @@ stages:
     - src/elsa_hitl/figures/opi.py
     - src/elsa_hitl/figures/style.py
     - src/elsa_hitl/paths.py
+    - src/elsa_hitl/device.py
+    - src/elsa_hitl/features.py
+    - src/elsa_hitl/thesis_numbers.py
     params:
     - retain
     - train
@@ -223,15 +248,61 @@ stages:
     outs:
     - data/models/retained
     - book/executed/08_retain.ipynb
+    - data/metrics/retain_decisions.json:
+        cache: false
     metrics:
     - data/metrics/retained.json:
+        cache: false
+  report:
+    cmd: mkdir -p book/executed data/metrics && papermill --log-level WARNING notebooks/09_report.ipynb
+      book/executed/09_report.ipynb -p band_from_iteration ${report.band_from_iteration} && python -m
+      elsa_hitl.nbclean book/executed/09_report.ipynb
+    deps:
+    - src/elsa_hitl/ablation.py
+    - src/elsa_hitl/device.py
+    - src/elsa_hitl/features.py
+    - src/elsa_hitl/opi.py
+    - src/elsa_hitl/opi_config.py
+    - src/elsa_hitl/paths.py
+    - src/elsa_hitl/report.py
+    - src/elsa_hitl/reward.py
+    - src/elsa_hitl/thesis_numbers.py
+    - src/elsa_hitl/transitions.py
+    - src/elsa_hitl/validate.py
+    - notebooks/09_report.ipynb
+    - data/transitions
+    - data/models/baseline
+    - data/models/small_dataset
+    - data/models/ablations/feature_weights
+    - data/models/ablations/R_a_per_dim_scale
+    - data/models/ablations/gamma
+    - data/models/ablations/lambda_reg
+    - data/models/ablations/lambda_h
+    - data/models/ablations/alpha
+    - data/models/retained
+    - data/metrics/baseline.json
+    - data/metrics/ablations/feature_weights.json
+    - data/metrics/ablations/R_a_per_dim_scale.json
+    - data/metrics/ablations/gamma.json
+    - data/metrics/ablations/lambda_reg.json
+    - data/metrics/ablations/lambda_h.json
+    - data/metrics/ablations/alpha.json
+    - data/metrics/retained.json
+    - data/metrics/retain_decisions.json
+    params:
+    - report
+    outs:
+    - book/executed/09_report.ipynb
+    - data/metrics/reproduction_report.csv:
         cache: false
   book:
     cmd: jupyter-book build book --warningiserror --keep-going --quiet
     deps:
     - book/_config.yml
     - book/_toc.yml
+    - book/_ext/elsa_book.py
     - book/intro.md
+    - book/framework.md
     - book/executed/01_acquire.ipynb
     - book/executed/02_extract_features.ipynb
     - book/executed/03_build_references.ipynb
@@ -245,5 +316,6 @@ stages:
     - book/executed/07_ablation_lambda_h.ipynb
     - book/executed/07_ablation_alpha.ipynb
     - book/executed/08_retain.ipynb
+    - book/executed/09_report.ipynb
     outs:
     - book/_build/html

@@ -69,3 +69,6 @@ ablations:                  # Table 7.1, one factor at a time from the `train` b
 retain:
   min_gain: 0.05            # adopt a value only if a principal diagnostic improves by 5 % ...
   tolerance: 0.02           # ... and none of them, nor relative RMSE or overfit ratio, worsens by 2 %
+
+report:
+  band_from_iteration: 5      # ||dS||_F band measured from this iteration on (Appendix B.2)

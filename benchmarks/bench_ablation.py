@@ -20,19 +20,21 @@ def main() -> None:
     settings = ValidationSettings(seed=20240601)
     t0 = time.perf_counter()
     model = train(data, baseline)
-    validate(model, data, settings)
+    base_result = validate(model, data, settings)
     times = {"baseline": time.perf_counter() - t0}
     n = 1
     for axis, values in TABLE_7_1.items():
         t = time.perf_counter()
-        run = run_axis(axis, ";".join(str(v) for v in values), baseline, data, settings, model)
+        run = run_axis(
+            axis, ";".join(str(v) for v in values), baseline, data, settings, model, base_result
+        )
         times[axis] = time.perf_counter() - t
         n += len(run["variants"])
     total = sum(times.values())
     print(" | ".join(f"{k} {v:.1f} s" for k, v in times.items()))
     print(
         f"campaign: {n} configurations in {total:.1f} s (target < 60 s); "
-        f"{total / n:.2f} s per configuration incl. 5-fold CV (axes also re-validate the baseline)"
+        f"{total / n:.2f} s per configuration incl. 5-fold CV (baseline validated once)"
     )
 
 

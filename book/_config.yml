@@ -24,7 +24,12 @@ launch_buttons:
 sphinx:
   extra_extensions:
     - sphinx-mathjax-offline
+  local_extensions:
+    elsa_book: _ext/           # drops a script Jupyter Book 1 includes twice (console error)
+  recursive_update: true       # merge html_context below into Jupyter Book's own
   config:
+    html_context:
+      default_mode: light      # an explicit mode: no "invalid theme mode" console error
     html_show_copyright: false
     html_show_sphinx: false
     html_last_updated_fmt: ""

@@ -1,6 +1,9 @@
 format: jb-book
 root: intro
 parts:
+  - caption: Framework
+    chapters:
+      - file: framework
   - caption: Data
     chapters:
       - file: executed/01_acquire
@@ -28,3 +31,6 @@ parts:
       - file: executed/07_ablation_lambda_reg
         title: "Ablation: Tikhonov regularisation lambda_reg"
       - file: executed/08_retain
+  - caption: Reproduction
+    chapters:
+      - file: executed/09_report

@@ -92,3 +92,96 @@ def test_decision_rule_on_hand_made_metrics():
             "justification"
         ]
     )
+
+
+def test_params_yaml_grid_is_table_7_1():
+    """The grid users edit (params.yaml `ablations`) is exactly Table 7.1."""
+    import yaml
+
+    from elsa_hitl.ablation import parse_values
+    from elsa_hitl.paths import project_root
+    from elsa_hitl.thesis_numbers import value_key
+
+    grid = yaml.safe_load((project_root() / "params.yaml").read_text())["ablations"]
+    assert set(grid) == set(TABLE_7_1)
+    for axis, values in grid.items():
+        parsed = [value_key(axis, v) for v in parse_values(axis, values)]
+        assert parsed == [value_key(axis, v) for v in TABLE_7_1[axis]], axis
+
+
+@pytest.mark.parametrize("axis", list(TABLE_7_1))
+def test_findings_hold_on_the_thesis_own_numbers(axis):
+    """Each finding test, applied to the thesis's transcribed numbers, confirms the claim the
+    thesis makes from them (the tests encode the claims faithfully)."""
+    from elsa_hitl.ablation import judge_findings, thesis_metrics
+    from elsa_hitl.thesis_numbers import BASELINE_VALUES
+
+    verdicts = judge_findings(axis, BASELINE_VALUES[axis], *thesis_metrics(axis))
+    assert verdicts
+    for claim, evidence in verdicts:
+        assert evidence is not None and evidence[1], (claim, evidence)
+
+
+def test_findings_reject_contrary_metrics():
+    from elsa_hitl.ablation import judge_findings
+
+    base = {
+        "S11": 30.0,
+        "cv_overfit_ratio": 1.8,
+        "bellman_rmse": 1.0,
+        "sensitivity_p95": 10.0,
+        "saturated_at_least_one": 0.7,
+        "S_aa_d_plant": 0.6,
+        "S_aa_theta_trig": 2.9,
+        "S_aa_tau_lim": 0.6,
+    }
+    # S[1,1] falling with the horizon: no bias absorption
+    gamma = judge_findings(
+        "gamma", 0.9, base, [(0.8, {**base, "S11": 40.0}), (0.95, {**base, "S11": 20.0})]
+    )
+    assert gamma[0][1] is not None and not gamma[0][1][1]
+    # a 5 % change of the sensitivity at lambda_reg = 1e-3: not inactive
+    reg = judge_findings(
+        "lambda_reg", 0.0, base, [(1e-3, {**base, "sensitivity_p95": 10.5}), (10.0, base)]
+    )
+    assert not reg[0][1][1] and "sensitivity_p95" in reg[0][1][0]
+    # curvature kept at lambda_h = 1
+    lh = judge_findings("lambda_h", 0.5, base, [(1.0, {**base, "S_aa_tau_lim": 0.5})])
+    assert not lh[0][1][1]
+    # overfit rising toward comfort
+    al = judge_findings(
+        "alpha",
+        0.5,
+        base,
+        [(0.0, {**base, "cv_overfit_ratio": 1.5}), (1.0, {**base, "cv_overfit_ratio": 2.0})],
+    )
+    assert not al[0][1][1]
+    # a missing variant is "not tested", not a verdict
+    assert judge_findings("R_a_per_dim_scale", "1,1,1", base, [])[0][1] is None
+
+
+def test_axis_comparison_puts_thesis_beside_run():
+    from types import SimpleNamespace
+
+    from elsa_hitl.ablation import axis_comparison
+
+    def metrics(sat, s11):
+        return {
+            "metrics": {"saturated_at_least_one": sat, "S11": s11, "S_aa_diagonal": [0.1, 0.2, 0.3]}
+        }
+
+    model = SimpleNamespace(config=OPIConfig())
+    run = {
+        "baseline": (model, metrics(0.5, 10.0)),
+        "variants": [
+            ("gamma=0.95", 0.95, model, metrics(0.6, 12.0)),
+            ("gamma=0.7", 0.7, model, metrics(0.4, 9.0)),
+        ],
+    }
+    t = axis_comparison("gamma", run)
+    assert t.loc["S[1,1] (bias)", ("gamma=0.95", "thesis")] == 80.65
+    assert t.loc["S[1,1] (bias)", ("gamma=0.95", "this run")] == 12.0
+    assert t.loc["sat. >= 1 dim [%]", ("baseline", "thesis")] == pytest.approx(69.7)
+    assert t.loc["sat. >= 1 dim [%]", ("baseline", "this run")] == pytest.approx(50.0)
+    assert t.loc["S_aa[tau_lim]", ("baseline", "this run")] == 0.3
+    assert t[("gamma=0.7", "thesis")].isna().all()  # not a value the thesis tested

@@ -21,6 +21,7 @@ STAGE_OF = {
     "06_validate": "validate",
     "07_ablation": ("train", "validate"),
     "08_retain": ("retain", "train", "validate"),
+    "09_report": "report",
 }
 
 

@@ -189,7 +189,7 @@ def test_scs_fallback_when_clarabel_fails(monkeypatch):
 
     monkeypatch.setattr(cp.Problem, "solve", failing)
     S_scs, name = solve_evaluation(g.G, g.lin, g.n_pairs, cfg)
-    assert name == "SCS"
+    assert name.startswith("SCS")  # may report its reduced accuracy; S checked next
     assert np.linalg.norm(S_scs - S_ref) <= 1e-3 * np.linalg.norm(S_ref)
 
 
@@ -271,3 +271,19 @@ def test_config_from_params_reads_command_line_booleans():
     assert config_from_params(R_a_per_dim_scale="1,1,5").R_a_per_dim_scale == (1.0, 1.0, 5.0)
     with pytest.raises(ValueError, match="needs 6 values"):
         config_from_params(feature_weights="1,2")
+
+
+def test_cached_evaluation_problem_takes_new_data_each_solve():
+    """The DPP problem is built once per layout; every solve must use its own G and l."""
+    cfg = OPIConfig(lambda_reg=1e-2)
+    problems = []
+    for seed in (1, 2):
+        data = random_set(np.random.default_rng(seed), n_blocks=8, per_block=(10, 14))
+        norm = fit_normalisers(data, cfg)
+        acts = [np.zeros((len(s), 3)) for s in data.states]
+        problems.append(gram(data, norm, cost_model(data, norm, cfg), acts, cfg))
+    a, b, a_again = (
+        solve_evaluation(g.G, g.lin, g.n_pairs, cfg)[0] for g in [*problems, problems[0]]
+    )
+    assert not np.allclose(a, b, rtol=1e-3)
+    assert np.allclose(a, a_again, rtol=1e-8, atol=1e-10)

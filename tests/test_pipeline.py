@@ -20,15 +20,20 @@ from .conftest import ROOT
 
 pytestmark = pytest.mark.pipeline
 
-COPY = [
-    "dvc.yaml",
-    "params.yaml",
-    "notebooks",
-    "src",
-    "book/_config.yml",
-    "book/_toc.yml",
-    "book/intro.md",
-]
+SKIP = ("data/", "book/executed/", "book/_build/", ".dvc/", "dvc.lock", ".dvcignore")
+"""Stage outputs and DVC state: the scratch copy starts like a fresh clone before `dvc init`."""
+
+
+def project_files():
+    """What a fresh clone holds (git's tracked and untracked, non-ignored files) minus SKIP."""
+    out = subprocess.run(
+        ["git", "ls-files", "-co", "--exclude-standard"],
+        cwd=ROOT,
+        capture_output=True,
+        text=True,
+        check=True,
+    ).stdout.split("\n")
+    return [f for f in out if f and not f.startswith(SKIP) and (ROOT / f).is_file()]
 
 
 def run(cmd, cwd, env):
@@ -42,14 +47,10 @@ def run(cmd, cwd, env):
 @pytest.fixture(scope="module")
 def project(tmp_path_factory):
     proj = tmp_path_factory.mktemp("project")
-    for name in COPY:
-        src = ROOT / name
+    for name in project_files():
         dst = proj / name
         dst.parent.mkdir(parents=True, exist_ok=True)
-        if src.is_dir():
-            shutil.copytree(src, dst, ignore=shutil.ignore_patterns("__pycache__", "*.egg-info"))
-        else:
-            shutil.copy(src, dst)
+        shutil.copy(ROOT / name, dst)
     env = dict(os.environ)
     env["ELSA_HITL_ROOT"] = str(proj)
     env["PATH"] = f"{Path(sys.executable).parent}{os.pathsep}{env['PATH']}"
@@ -139,3 +140,44 @@ def test_forced_rerun_is_byte_identical(project):
     before = lock_outs(proj)
     run([*dvc, "repro", "--force", "acquire"], proj, env)
     assert lock_outs(proj)["acquire"] == before["acquire"]
+
+
+def test_report_is_generated_from_the_metrics(project):
+    proj = project[0]
+    import pandas as pd
+
+    table = pd.read_csv(
+        proj / "data" / "metrics" / "reproduction_report.csv", keep_default_na=False
+    )
+    assert len(table) > 200
+    findings = table[table["finding holds here"] != ""]
+    assert set(findings["finding holds here"]) <= {"yes", "no", "-"} and len(findings) >= 20
+    page = (proj / "book" / "_build" / "html" / "executed" / "09_report.html").read_text()
+    assert "Reproduction report" in page and "simulated" in page.lower()
+    ours = json.loads((proj / "data" / "metrics" / "baseline.json").read_text())
+    row = table[(table["section"] == "8.1 baseline") & (table["quantity"] == "Bellman RMSE")]
+    assert float(row["this run (simulated)"].iloc[0]) == pytest.approx(
+        ours["bellman_rmse"], rel=1e-3
+    )
+
+
+def test_book_in_a_real_browser(project):
+    """Headless Chromium opens every page from disk: loads offline, images decode, math is
+    typeset, no console errors. Screenshots land in book/_build/screenshots/."""
+    from .conftest import load_script
+
+    check = load_script("check_book")
+    if check.chromium_path() is None:
+        if os.environ.get("CI"):
+            pytest.fail("CI must test the book in Chromium: apt-get install chromium")
+        pytest.skip("Chromium not installed (apt-get install chromium)")
+    html = project[0] / "book" / "_build" / "html"
+    shots = ROOT / "book" / "_build" / "screenshots"
+    reports = check.check_book(html, shots)
+    assert len(reports) == len(check.pages_of(html)) >= 18
+    problems = {r.page: r.problems for r in reports if r.problems}
+    assert not problems, problems
+    assert sum(r.images for r in reports) >= 30
+    assert any(r.math > 10 for r in reports)  # math pages were typeset
+    for name in ("landing", "figure_page"):
+        assert (shots / f"{name}.png").stat().st_size > 10_000

@@ -15,6 +15,7 @@ from numpy.typing import NDArray
 
 from .opi import Normalisers
 from .opi_config import OPIConfig
+from .thesis_numbers import AXIS_VALUES, BASELINE_VALUES, flat_metrics, thesis_value, value_key
 from .transitions import TransitionSet
 
 AXES = ("feature_weights", "R_a_per_dim_scale", "gamma", "lambda_reg", "lambda_h", "alpha")
@@ -232,12 +233,14 @@ def run_axis(
     data: TransitionSet,
     settings: Any,
     baseline_model: Any,
+    baseline_result: dict[str, Any] | None = None,
 ) -> dict[str, Any]:
     """Train and validate every variant of one axis exactly like the baseline.
 
     Returns {"variants": [(name, value, model, result)], "baseline": (model, result)} where
-    result is validate.validate's output; the baseline is validated again here so that its
-    arrays (sensitivity, residuals) are at hand for the figures.
+    result is validate.validate's output. The baseline's own result (its arrays feed the
+    figures) is `baseline_result` when given (a campaign validates it once), else computed
+    here with the same settings.
     """
     from .opi import fit_normalisers, train
     from .validate import validate
@@ -252,18 +255,19 @@ def run_axis(
             model.S, baseline_model.S, v.config.use_bias
         )
         out.append((v.name, v.value, model, result))
-    base_result = validate(baseline_model, data, settings)
+    base_result = baseline_result or validate(baseline_model, data, settings)
     base_result["metrics"]["S_corr_baseline"] = 1.0
     return {"variants": out, "baseline": (baseline_model, base_result)}
 
 
 TABLE_ROWS = (
     ("bellman_rmse", "Bellman RMSE"),
-    ("relative_rmse", "relative RMSE"),
-    ("saturated_at_least_one", "sat. >= 1 dim"),
-    ("saturation_d_plant", "sat. d_plant"),
-    ("saturation_theta_trig", "sat. theta_trig"),
-    ("saturation_tau_lim", "sat. tau_lim"),
+    ("relative_rmse", "relative RMSE [%]"),
+    ("saturated_at_least_one", "sat. >= 1 dim [%]"),
+    ("saturation_d_plant", "sat. d_plant [%]"),
+    ("saturation_theta_trig", "sat. theta_trig [%]"),
+    ("saturation_tau_lim", "sat. tau_lim [%]"),
+    ("saturation_budget", "saturation budget [%]"),
     ("sensitivity_median", "sens. median"),
     ("sensitivity_p95", "sens. p95"),
     ("sensitivity_max", "sens. max"),
@@ -276,105 +280,301 @@ TABLE_ROWS = (
     ("S_aa_theta_trig", "S_aa[theta_trig]"),
     ("S_aa_tau_lim", "S_aa[tau_lim]"),
     ("S_corr_baseline", "corr(S, S_baseline), bias excluded"),
+    ("inaccurate_solves", "evaluation solves at reduced accuracy"),
 )
-"""Rows of the per-axis tables (Tables 8.1, D.1, E.1, F.1, G.1)."""
+"""Rows of the per-axis tables (Tables 8.1, D.1, E.1, F.1, G.1); [%] rows are shares
+printed as percentages, like the thesis."""
+
+PERCENT_ROWS = frozenset(
+    {
+        "relative_rmse",
+        "saturated_at_least_one",
+        "saturation_d_plant",
+        "saturation_theta_trig",
+        "saturation_tau_lim",
+        "saturation_budget",
+        "saturation_tau_lim_upper",
+    }
+)
+
+
+def _configs(run: dict[str, Any]) -> list[tuple[str, Any, dict[str, Any]]]:
+    """(name, value, flat metrics) of the baseline (value None) and of every variant."""
+    out = [("baseline", None, flat_metrics(run["baseline"][1]["metrics"]))]
+    out += [(name, value, flat_metrics(res["metrics"])) for name, value, _, res in run["variants"]]
+    return out
+
+
+def _display_value(key: str, value: float) -> float:
+    return 100.0 * value if key in PERCENT_ROWS else value
 
 
 def axis_table(run: dict[str, Any]) -> Any:
-    """The per-axis table: one column per configuration (baseline first)."""
+    """The per-axis table of this run: one column per configuration (baseline first),
+    the rows of TABLE_ROWS in the thesis's units."""
     import pandas as pd
 
-    cols = {"baseline": run["baseline"][1]["metrics"]}
-    for name, _, _, result in run["variants"]:
-        cols[name] = result["metrics"]
-    rows = {}
-    for key, label in TABLE_ROWS:
-        vals = []
-        for m in cols.values():
-            if key.startswith("S_aa_"):
-                idx = ("d_plant", "theta_trig", "tau_lim").index(key[5:])
-                vals.append(m["S_aa_diagonal"][idx])
-            else:
-                vals.append(m[key])
-        rows[label] = vals
-    return pd.DataFrame(rows, index=list(cols)).T
+    configs = _configs(run)
+    rows = {
+        label: [_display_value(key, m.get(key, np.nan)) for _, _, m in configs]
+        for key, label in TABLE_ROWS
+    }
+    return pd.DataFrame(rows, index=[name for name, _, _ in configs]).T
+
+
+def axis_comparison(axis: str, run: dict[str, Any]) -> Any:
+    """This run beside the thesis: columns (configuration, "this run" | "thesis"), rows of
+    TABLE_ROWS in the thesis's units; NaN where the thesis reports no number. A variant
+    whose value the thesis did not test has an all-NaN thesis column."""
+    import pandas as pd
+
+    base_value = baseline_value(axis, run["baseline"][0].config)
+    cols: dict[tuple[str, str], list[float]] = {}
+    for name, value, m in _configs(run):
+        v = base_value if value is None else value
+        cols[(name, "this run")] = [_display_value(k, m.get(k, np.nan)) for k, _ in TABLE_ROWS]
+        cols[(name, "thesis")] = [
+            _display_value(k, thesis_value(axis, v, k)) for k, _ in TABLE_ROWS
+        ]
+    return pd.DataFrame(
+        list(zip(*cols.values(), strict=True)),
+        index=[label for _, label in TABLE_ROWS],
+        columns=pd.MultiIndex.from_tuples(list(cols)),
+    )
+
+
+def baseline_value(axis: str, config: OPIConfig) -> Any:
+    """The baseline's value on an axis, spelled like the tested values."""
+    if axis == "R_a_per_dim_scale":
+        return ",".join(f"{s:g}" for s in config.R_a_per_dim_scale)
+    if axis == "feature_weights":
+        return "uniform" if all(w == 1.0 for w in config.feature_weights) else "custom"
+    return getattr(config, axis)
+
+
+Metrics = dict[str, Any]
+Evidence = tuple[str, bool] | None
+
+
+def _finite(*values: Any) -> bool:
+    return all(isinstance(v, int | float) and np.isfinite(v) for v in values)
+
+
+def _pick(variants: list[tuple[Any, Metrics]], axis: str, value: str) -> Metrics | None:
+    """The metrics of one tested value (None when not among the variants)."""
+    for v, m in variants:
+        if value_key(axis, v) == value_key(axis, value):
+            return m
+    return None
+
+
+def _lambda_reg_inactive(base_value: Any, base: Metrics, vs: list[tuple[Any, Metrics]]) -> Evidence:
+    keys = [k for k in LAMBDA_REG_KEYS if _finite(base.get(k))]
+    worst, where = 0.0, ""
+    small = [(float(v), m) for v, m in vs if float(v) <= 1e-2]
+    if not small or not keys:
+        return None
+    for v, m in small:
+        for k in keys:
+            if _finite(m.get(k)) and base[k] != 0:
+                rel = abs(m[k] - base[k]) / abs(base[k])
+                if rel >= worst:
+                    worst, where = rel, f"{k} at lambda_reg = {v:g}"
+    return (
+        f"largest relative change of a diagnostic for lambda_reg <= 1e-2: "
+        f"{100 * worst:.2f} % ({where})",
+        worst < 0.01,
+    )
+
+
+def _lambda_reg_overfit(base_value: Any, base: Metrics, vs: list[tuple[Any, Metrics]]) -> Evidence:
+    v, m = max(vs, key=lambda vm: float(vm[0]))
+    if not _finite(base.get("cv_overfit_ratio"), m.get("cv_overfit_ratio")):
+        return None
+    b, x = base["cv_overfit_ratio"], m["cv_overfit_ratio"]
+    return f"CV overfit ratio {b:.2f} (baseline) -> {x:.2f} (lambda_reg = {float(v):g})", x >= b
+
+
+def _gamma_bias(base_value: Any, base: Metrics, vs: list[tuple[Any, Metrics]]) -> Evidence:
+    pts = [(float(base_value), base.get("S11"))] + [(float(v), m.get("S11")) for v, m in vs]
+    pts = sorted((g, s) for g, s in pts if _finite(s))
+    if len(pts) < 3:
+        return None
+    g, s11 = np.array(pts).T
+    r = float(np.corrcoef(1 / (1 - g), s11)[0, 1])
+    text = ", ".join(f"{s:.2f} at {x:g}" for x, s in pts)
+    return f"S[1,1] = {text}; r(S[1,1], 1/(1 - gamma)) = {r:.3f}", r > 0.95
+
+
+def _baseline_best(key: str, axis_label: str) -> Any:
+    def finding(base_value: Any, base: Metrics, vs: list[tuple[Any, Metrics]]) -> Evidence:
+        vals = sorted(
+            (float(v), x)
+            for v, x in [(base_value, base.get(key))] + [(v, m.get(key)) for v, m in vs]
+            if _finite(x)
+        )
+        if len(vals) < 2 or not _finite(base.get(key)):
+            return None
+        text = ", ".join(f"{x:.3g} at {axis_label} {v:g}" for v, x in vals)
+        return text, all(base[key] <= x for _, x in vals)
+
+    return finding
+
+
+def _lambda_h_collapse(base_value: Any, base: Metrics, vs: list[tuple[Any, Metrics]]) -> Evidence:
+    one = _pick(vs, "lambda_h", "1")
+    keys = ("S_aa_d_plant", "S_aa_theta_trig", "S_aa_tau_lim")
+    if one is None or not _finite(*(base.get(k) for k in keys), *(one.get(k) for k in keys)):
+        return None
+    tr0, tr1 = sum(base[k] for k in keys), sum(one[k] for k in keys)
+    diag = "/".join(f"{one[k]:.3f}" for k in keys)
+    return (
+        f"S_aa diagonal {'/'.join(f'{base[k]:.3f}' for k in keys)} -> {diag}; "
+        f"trace {tr0:.3f} -> {tr1:.3f}",
+        tr1 < 0.5 * tr0,
+    )
+
+
+def _ra_change(key: str, falls: bool, min_change: float = 0.0) -> Any:
+    """Under the x5 rescaling of tau_lim (1,1,5), `key` falls (or rises) by more than
+    min_change (in the row's display units)."""
+
+    def finding(base_value: Any, base: Metrics, vs: list[tuple[Any, Metrics]]) -> Evidence:
+        m = _pick(vs, "R_a_per_dim_scale", "1,1,5")
+        if m is None or not _finite(base.get(key), m.get(key)):
+            return None
+        b, x = _display_value(key, base[key]), _display_value(key, m[key])
+        label = dict(TABLE_ROWS)[key]
+        change = (b - x) if falls else (x - b)
+        return f"{label} {b:.3g} (baseline) -> {x:.3g} (1,1,5)", change > min_change
+
+    return finding
+
+
+def _alpha_monotone(base_value: Any, base: Metrics, vs: list[tuple[Any, Metrics]]) -> Evidence:
+    pts = [(float(base_value), base.get("cv_overfit_ratio"))]
+    pts += [(float(v), m.get("cv_overfit_ratio")) for v, m in vs]
+    pts = sorted((a, o) for a, o in pts if _finite(o))
+    if len(pts) < 3:
+        return None
+    text = ", ".join(f"{o:.2f} at alpha {a:g}" for a, o in pts)
+    return "overfit ratio " + text, bool(np.all(np.diff([o for _, o in pts]) <= 0))
+
+
+def _invvar_tradeoff(base_value: Any, base: Metrics, vs: list[tuple[Any, Metrics]]) -> Evidence:
+    m = _pick(vs, "feature_weights", "inverse_variance")
+    keys = ("saturated_at_least_one", "sensitivity_p95")
+    if m is None or not _finite(*(base.get(k) for k in keys), *(m.get(k) for k in keys)):
+        return None
+    return (
+        f"sat. >= 1 dim {100 * base[keys[0]]:.1f} -> {100 * m[keys[0]]:.1f} %, "
+        f"sens. p95 {base[keys[1]]:.2f} -> {m[keys[1]]:.2f}",
+        m[keys[0]] <= base[keys[0]] and m[keys[1]] > base[keys[1]],
+    )
+
+
+LAMBDA_REG_KEYS = (
+    "bellman_rmse",
+    "saturated_at_least_one",
+    "sensitivity_median",
+    "sensitivity_p95",
+    "cv_train_rmse",
+    "cv_val_rmse",
+    "cv_overfit_ratio",
+    "S_frobenius",
+    "S11",
+)
+"""The diagnostics of Table G.1 over which 'inactive' is judged."""
+
+FINDINGS: dict[str, list[tuple[str, Any]]] = {
+    "R_a_per_dim_scale": [
+        (
+            "tau_lim saturation falls under the x5 rescaling (Section 8.2.1)",
+            _ra_change("saturation_tau_lim", falls=True),
+        ),
+        (
+            "the 95th-percentile sensitivity falls (Section 8.2.1)",
+            _ra_change("sensitivity_p95", falls=True),
+        ),
+        (
+            "saturation moves to d_plant, by more than 1 pp: the balloon squeeze (Section 8.2.2)",
+            _ra_change("saturation_d_plant", falls=False, min_change=1.0),
+        ),
+    ],
+    "lambda_h": [
+        ("the action curvature collapses at lambda_h = 1 (Section 8.3.1)", _lambda_h_collapse),
+        (
+            "the CV overfit ratio is lowest at the hybrid baseline (Table 8.1)",
+            _baseline_best("cv_overfit_ratio", "lambda_h"),
+        ),
+    ],
+    "alpha": [
+        (
+            "generalisation improves monotonically toward pure comfort (Appendix D.2)",
+            _alpha_monotone,
+        ),
+    ],
+    "gamma": [
+        ("S[1,1] tracks 1/(1 - gamma): bias absorption (Appendix E.1)", _gamma_bias),
+        (
+            "the baseline gamma has the lowest Bellman RMSE of the sweep (Table E.1)",
+            _baseline_best("bellman_rmse", "gamma"),
+        ),
+    ],
+    "feature_weights": [
+        (
+            "inverse-variance weights: marginal saturation gain, worse sensitivity (Appendix F.1)",
+            _invvar_tradeoff,
+        ),
+    ],
+    "lambda_reg": [
+        ("lambda_reg is inactive up to about 1e-2 (Appendix G.2)", _lambda_reg_inactive),
+        ("regularisation does not reduce the CV overfit ratio (Appendix G.3)", _lambda_reg_overfit),
+    ],
+}
+"""Per axis, the thesis's qualitative findings and the test that decides each from the
+metrics of a baseline and its variants; the same test reads the thesis's own numbers."""
+
+
+def judge_findings(
+    axis: str, base_value: Any, base: Metrics, variants: list[tuple[Any, Metrics]]
+) -> list[tuple[str, Evidence]]:
+    """Each FINDINGS test of an axis on one set of metrics: (claim, (evidence, holds) or
+    None when these metrics lack the numbers it needs). Metrics use flat_metrics keys."""
+    return [(claim, test(base_value, base, variants)) for claim, test in FINDINGS.get(axis, [])]
+
+
+def thesis_metrics(axis: str) -> tuple[Metrics, list[tuple[Any, Metrics]]]:
+    """The thesis's numbers for an axis in the shape judge_findings reads."""
+    keys = [k for k, _ in TABLE_ROWS]
+    base = {k: thesis_value(axis, BASELINE_VALUES[axis], k) for k in keys}
+    variants = [(v, {k: thesis_value(axis, v, k) for k in keys}) for v in AXIS_VALUES.get(axis, {})]
+    return base, variants
 
 
 def axis_findings(axis: str, run: dict[str, Any]) -> list[dict[str, Any]]:
-    """The thesis's finding for an axis, this run's numbers, and whether it holds here."""
-    base_model, base_res = run["baseline"]
-    bm = base_res["metrics"]
-    vs = run["variants"]
-    out: list[dict[str, Any]] = []
-
-    def add(claim: str, evidence: str, holds: bool) -> None:
-        out.append(
-            {"thesis finding": claim, "this run": evidence, "holds here": "yes" if holds else "no"}
+    """Each finding of the thesis for an axis: its evidence and verdict in the thesis's
+    numbers (where it reports them) and in this run, decided by the same test."""
+    configs = _configs(run)
+    ours = judge_findings(
+        axis,
+        baseline_value(axis, run["baseline"][0].config),
+        configs[0][2],
+        [(v, m) for _, v, m in configs[1:]],
+    )
+    theirs = judge_findings(axis, BASELINE_VALUES[axis], *thesis_metrics(axis))
+    rows = []
+    for (claim, here), (_, there) in zip(ours, theirs, strict=True):
+        rows.append(
+            {
+                "thesis finding": claim,
+                "thesis (real data)": "not reported" if there is None else there[0],
+                "holds there": "-" if there is None else ("yes" if there[1] else "no"),
+                "this run": "not tested" if here is None else here[0],
+                "holds here": "-" if here is None else ("yes" if here[1] else "no"),
+            }
         )
-
-    if axis == "lambda_reg":
-        rel = [
-            (float(v), float(np.linalg.norm(m.S - base_model.S) / np.linalg.norm(base_model.S)))
-            for _, v, m, _ in vs
-        ]
-        small = [r for v, r in rel if v <= 1e-2]
-        add(
-            "lambda_reg is inactive up to about 1e-2 (Appendix G)",
-            f"largest relative change of S for lambda_reg <= 1e-2: {max(small):.2e}; "
-            f"at {rel[-1][0]:g}: {rel[-1][1]:.2e}",
-            bool(small) and max(small) < 0.01,
-        )
-    elif axis == "gamma":
-        g = np.array([base_model.config.gamma] + [float(v) for _, v, _, _ in vs])
-        s11 = np.array([bm["S11"]] + [r["metrics"]["S11"] for *_, r in vs])
-        r = float(np.corrcoef(1 / (1 - g), s11)[0, 1])
-        add(
-            "S[1,1] tracks 1/(1 - gamma) (bias absorption, Appendix E)",
-            "S[1,1] = "
-            + ", ".join(f"{s:.2f} at {x:g}" for x, s in sorted(zip(g, s11, strict=True)))
-            + f"; r = {r:.3f}",
-            r > 0.95,
-        )
-    elif axis == "lambda_h":
-        ones = [(m, r) for _, v, m, r in vs if float(v) == 1.0]
-        if ones:
-            tr1 = float(np.trace(ones[0][0].S[-3:, -3:]))
-            tr0 = float(np.trace(base_model.S[-3:, -3:]))
-            add(
-                "the action curvature collapses at lambda_h = 1 (Section 8.3.1)",
-                f"trace S_aa {tr0:.3f} (baseline) -> {tr1:.3f} (lambda_h = 1)",
-                tr1 < 0.5 * tr0,
-            )
-    elif axis == "R_a_per_dim_scale":
-        tau = [(n, r["metrics"]["saturation_tau_lim"]) for n, _, _, r in vs]
-        first = tau[0][1] if tau else np.nan
-        add(
-            "tau_lim saturation falls under the R_a rescaling (Section 8.2.1)",
-            f"sat. tau_lim {100 * bm['saturation_tau_lim']:.1f} % (baseline) -> "
-            + ", ".join(f"{100 * s:.1f} % ({n})" for n, s in tau),
-            first < bm["saturation_tau_lim"],
-        )
-    elif axis == "alpha":
-        a = np.array([base_model.config.alpha] + [float(v) for _, v, _, _ in vs])
-        o = np.array([bm["cv_overfit_ratio"]] + [r["metrics"]["cv_overfit_ratio"] for *_, r in vs])
-        order = np.argsort(a)
-        mono = bool(np.all(np.diff(o[order]) <= 0))
-        add(
-            "generalisation improves monotonically toward pure comfort (Appendix D.2)",
-            "overfit ratio " + ", ".join(f"{o[i]:.2f} at alpha {a[i]:g}" for i in order),
-            mono,
-        )
-    elif axis == "feature_weights" and vs:
-        m = vs[0][3]["metrics"]
-        add(
-            "inverse-variance weights: marginal saturation gain, worse sensitivity (Appendix F)",
-            f"sat. >= 1 dim {100 * bm['saturated_at_least_one']:.1f} -> "
-            f"{100 * m['saturated_at_least_one']:.1f} %, "
-            f"sens. p95 {bm['sensitivity_p95']:.2f} -> {m['sensitivity_p95']:.2f}",
-            m["saturated_at_least_one"] <= bm["saturated_at_least_one"]
-            and m["sensitivity_p95"] > bm["sensitivity_p95"],
-        )
-    return out
+    return rows
 
 
 def save_axis(run: dict[str, Any], models_dir: Any, metrics_path: Any) -> dict[str, Any]:
@@ -451,10 +651,35 @@ def most_impactful(
     key: str = "saturated_at_least_one",
 ) -> dict[str, tuple[str, float]]:
     """Per axis, the value with the largest |change| of `key` and that change in percentage
-    points (Figure 8.6)."""
+    points (Figure 8.6); variants without a finite `key` are left out."""
     out = {}
     for axis, by_value in axis_metrics.items():
-        changes = {v: 100 * (m[key] - baseline[key]) for v, m in by_value.items()}
+        changes = {
+            v: 100 * (m[key] - baseline[key])
+            for v, m in by_value.items()
+            if _finite(m.get(key), baseline.get(key))
+        }
+        if not changes:  # no variant of this axis reports the key
+            continue
         best = max(changes, key=lambda v: abs(changes[v]))
         out[axis] = (str(best), float(changes[best]))
     return out
+
+
+def table_7_1(baseline: OPIConfig, tested: dict[str, list[Any]]) -> Any:
+    """Table 7.1: per axis, the baseline value and the tested values of this run beside the
+    thesis's grid (one factor at a time from the baseline)."""
+    import pandas as pd
+
+    rows = []
+    for axis in AXES:
+        rows.append(
+            {
+                "axis": axis,
+                "baseline (this run)": baseline_value(axis, baseline),
+                "tested (this run)": "; ".join(str(v) for v in tested.get(axis, [])) or "-",
+                "baseline (thesis)": BASELINE_VALUES[axis],
+                "tested (thesis)": "; ".join(str(v) for v in TABLE_7_1[axis]),
+            }
+        )
+    return pd.DataFrame(rows)

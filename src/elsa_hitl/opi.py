@@ -28,6 +28,7 @@ from __future__ import annotations
 import functools
 import itertools
 import json
+import warnings
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
@@ -198,40 +199,64 @@ def cost_model(
 # --------------------------------------------------------------------------- policy improvement
 
 
+_FACES = np.array(list(itertools.product((0, 1, 2), repeat=3)))
+"""The 27 faces of a 3-D box: per coordinate 0 free, 1 at the lower, 2 at the upper bound."""
+
+
+def _face_maps(Saa: FloatArray) -> FloatArray:
+    """Per face f, M_f (d, d) = -E_F S_FF^-1 E_F^T for its free coordinates F, so that the
+    face's stationary point is a = a_fix + M_f (lin + S_aa a_fix); shape (27, d, d)."""
+    d = Saa.shape[0]
+    maps = np.zeros((len(_FACES), d, d))
+    for f, code in enumerate(_FACES):
+        free = np.flatnonzero(code == 0)
+        if free.size:
+            maps[f][np.ix_(free, free)] = -np.linalg.inv(Saa[np.ix_(free, free)])
+    return maps
+
+
 def greedy_actions(
-    S: FloatArray, s_tilde: FloatArray, lo: FloatArray, hi: FloatArray, config: OPIConfig
+    S: FloatArray,
+    s_tilde: FloatArray,
+    lo: FloatArray,
+    hi: FloatArray,
+    config: OPIConfig,
+    chunk: int = 20_000,
 ) -> FloatArray:
     """Exact minimiser of Q(s, .) over the box [lo, hi] for every state (Eq. 5.15).
 
     s_tilde (m, 6), lo/hi (m, 3) in normalised action units -> (m, 3). Enumerates the 27
     faces of the box (each coordinate free, at its lower or at its upper bound); on each
     face the free coordinates solve the restricted stationarity equations; the best feasible
-    candidate is the global minimum of this convex problem.
+    candidate is the global minimum of this convex problem (S_aa > 0). States are processed
+    `chunk` at a time, all faces at once.
     """
     bias, ss, aa = mu_layout(config)
     Saa = S[aa, aa]
-    lin = s_tilde @ S[aa, ss].T
-    if bias is not None:
-        lin = lin + S[aa, bias][None, :]
-    m, d = lin.shape
-    best = np.zeros((m, d))
-    best_val = np.full(m, np.inf)
-    for face in itertools.product((0, 1, 2), repeat=d):  # 0 free, 1 lower, 2 upper
-        code = np.array(face)
-        fixed = code > 0
-        a = np.where(code == 1, lo, np.where(code == 2, hi, 0.0))
-        free = np.flatnonzero(~fixed)
-        if free.size:
-            Sff = Saa[np.ix_(free, free)]
-            rhs = -(lin[:, free] + a[:, fixed] @ Saa[np.ix_(free, np.flatnonzero(fixed))].T)
-            a[:, free] = np.linalg.solve(Sff, rhs.T).T
-        tol = 1e-12 * (1.0 + np.abs(lo) + np.abs(hi))
-        feasible = np.all((a >= lo - tol) & (a <= hi + tol), axis=1)
-        val = np.sum((a @ Saa + 2.0 * lin) * a, axis=1)
-        better = feasible & (val < best_val - 1e-15)
-        best[better] = a[better]
-        best_val[better] = val[better]
-    return np.clip(best, lo, hi)
+    if config.n_actions != _FACES.shape[1]:
+        raise ValueError(f"greedy_actions handles 3 actions, not {config.n_actions}")
+    maps = _face_maps(Saa)
+    code = _FACES[:, None, :]
+    out = np.empty((s_tilde.shape[0], config.n_actions))
+    for start in range(0, s_tilde.shape[0], chunk):
+        part = slice(start, start + chunk)
+        lin = s_tilde[part] @ S[aa, ss].T
+        if bias is not None:
+            lin = lin + S[aa, bias][None, :]
+        low, high = lo[part], hi[part]
+        a_fix = np.where(code == 1, low[None], np.where(code == 2, high[None], 0.0))
+        a = a_fix + (lin[None] + a_fix @ Saa) @ maps.transpose(0, 2, 1)
+        tol = 1e-12 * (1.0 + np.abs(low) + np.abs(high))
+        inside = (a >= low - tol) & (a <= high + tol)
+        term = (a @ Saa + 2.0 * lin[None]) * a  # summed over the last axis: Q minus const
+        val = np.where(
+            inside[..., 0] & inside[..., 1] & inside[..., 2],
+            term[..., 0] + term[..., 1] + term[..., 2],
+            np.inf,
+        )
+        best = np.argmin(val, axis=0)  # the all-free face first: ties keep the interior point
+        out[part] = a[best, np.arange(lin.shape[0])]
+    return np.clip(out, lo, hi)
 
 
 def action_box(
@@ -255,17 +280,52 @@ class Gram:
     n_pairs: int
 
 
+@dataclass(frozen=True)
+class CurrentSums:
+    """Per real transition t (current block k): the policy-independent sums over i of
+    x_i x_i^T (55, 55), x_i (55,), x_i rho_i (55,), rho_i, rho_i^2, and n_k."""
+
+    xx: list[FloatArray]
+    xsum: list[FloatArray]
+    xrho: list[FloatArray]
+    rho_sum: list[float]
+    rho_sq: list[float]
+    n: list[int]
+
+
+def current_sums(
+    data: TransitionSet, norm: Normalisers, costs: CostModel, config: OPIConfig
+) -> CurrentSums:
+    """The current-block half of the Gram sums; computed once per training run."""
+    out: CurrentSums = CurrentSums([], [], [], [], [], [])
+    a_t = norm.actions(data.actions)
+    for t, (k, _) in enumerate(data.pairs):
+        sk = norm.states(data.states[k])
+        x = features_of(build_mu(sk, np.repeat(a_t[t][None, :], len(sk), 0), config))
+        rho = costs.h_current[k] - (costs.c_shift - costs.g[t])
+        out.xx.append(x.T @ x)
+        out.xsum.append(x.sum(axis=0))
+        out.xrho.append(x.T @ rho)
+        out.rho_sum.append(float(rho.sum()))
+        out.rho_sq.append(float(rho @ rho))
+        out.n.append(len(sk))
+    return out
+
+
 def gram(
     data: TransitionSet,
     norm: Normalisers,
     costs: CostModel,
     next_actions: list[FloatArray],
     config: OPIConfig,
+    current: CurrentSums | None = None,
 ) -> Gram:
     """The exact sum of squared Bellman residuals over all pairs from per-block sums.
 
-    next_actions[b] holds pi(s_j) (normalised) for the states of block b, shape (n_b, 3).
+    next_actions[b] holds pi(s_j) (normalised) for the states of block b, shape (n_b, 3);
+    `current` (from current_sums) saves recomputing the policy-independent half.
     """
+    cur = current or current_sums(data, norm, costs, config)
     n = config.n_mu
     p = n * (n + 1) // 2
     G = np.zeros((p, p))
@@ -273,24 +333,20 @@ def gram(
     c = 0.0
     pairs = 0
     gamma = config.gamma
-    a_t = norm.actions(data.actions)
     y_cache: dict[int, tuple[FloatArray, FloatArray, FloatArray, float, float]] = {}
-    for t, (k, j) in enumerate(data.pairs):
-        sk = norm.states(data.states[k])
-        x = features_of(build_mu(sk, np.repeat(a_t[t][None, :], len(sk), 0), config))
-        rho = costs.h_current[k] - (costs.c_shift - costs.g[t])
+    for t, (_, j) in enumerate(data.pairs):
         if j not in y_cache:
             sj = norm.states(data.states[j])
             y = features_of(build_mu(sj, next_actions[j], config))
             q = -costs.h_next[j]
             y_cache[j] = (y.T @ y, y.sum(axis=0), y.T @ q, float(q.sum()), float(q @ q))
         yy, ysum, yq, qsum, qq = y_cache[j]
-        ni, nj = len(x), len(data.states[j])
-        xx, xsum = x.T @ x, x.sum(axis=0)
+        ni, nj = cur.n[t], len(data.states[j])
+        xsum, rsum = cur.xsum[t], cur.rho_sum[t]
         cross = np.outer(xsum, ysum)
-        G += nj * xx + ni * gamma**2 * yy - gamma * (cross + cross.T)
-        lvec += nj * (x.T @ rho) + ni * gamma * yq - xsum * qsum - gamma * ysum * float(rho.sum())
-        c += nj * float(rho @ rho) + ni * qq - 2.0 * float(rho.sum()) * qsum
+        G += nj * cur.xx[t] + ni * gamma**2 * yy - gamma * (cross + cross.T)
+        lvec += nj * cur.xrho[t] + ni * gamma * yq - xsum * qsum - gamma * ysum * rsum
+        c += nj * cur.rho_sq[t] + ni * qq - 2.0 * rsum * qsum
         pairs += ni * nj
     return Gram(G, lvec, c, pairs)
 
@@ -351,6 +407,40 @@ def _lift(n: int) -> FloatArray:
     return M
 
 
+@dataclass(frozen=True)
+class _EvaluationProblem:
+    """The policy-evaluation SDP with its data as cvxpy Parameters (DPP), so cvxpy
+    canonicalises it once and later solves only substitute the new data."""
+
+    problem: cp.Problem
+    theta: cp.Variable
+    root: cp.Parameter
+    """R with R^T R = P (the scaled, regularised Gram matrix), shape (p, p)."""
+    lin: cp.Parameter
+    """The scaled linear term, shape (p,)."""
+
+
+@functools.lru_cache(maxsize=16)
+def _evaluation_problem(n: int, actions: tuple[int, int], sdp_eps: float) -> _EvaluationProblem:
+    p = n * (n + 1) // 2
+    theta = cp.Variable(p)
+    root = cp.Parameter((p, p))
+    lin = cp.Parameter(p)
+    S = cp.reshape(_lift(n) @ theta, (n, n), order="C")  # type: ignore[attr-defined]
+    a0, a1 = actions
+    Saa = S[a0:a1, a0:a1]
+    constraints = [(Saa + Saa.T) / 2 - sdp_eps * np.eye(a1 - a0) >> 0]
+    objective = cp.Minimize(cp.sum_squares(root @ theta) + 2 * lin @ theta)  # type: ignore[attr-defined]
+    return _EvaluationProblem(cp.Problem(objective, constraints), theta, root, lin)
+
+
+def gram_root(P: FloatArray) -> FloatArray:
+    """R (p, p) with R^T R = P for a symmetric PSD P, from its eigendecomposition (a Gram
+    matrix can be singular, where Cholesky fails; round-off negatives are set to 0)."""
+    w, V = np.linalg.eigh(P)
+    return np.asarray(np.sqrt(np.clip(w, 0.0, None))[:, None] * V.T, dtype=float)
+
+
 def solve_evaluation(
     G: FloatArray,
     lvec: FloatArray,
@@ -360,33 +450,33 @@ def solve_evaluation(
 ) -> tuple[FloatArray, str]:
     """min theta^T G theta + 2 l^T theta + lambda_reg ||S||_F^2  s.t.  S_aa >= sdp_eps I.
 
-    Everything is divided by n_pairs for conditioning (the minimiser is unchanged). Returns
-    S and the name of the solver that succeeded; raises SolverError when all fail.
+    Everything is divided by n_pairs for conditioning (the minimiser is unchanged); the
+    quadratic term is passed as ||R theta||^2 with R^T R = P so that the problem is
+    parametrised (DPP) and reused across OPI iterations. Returns S and the name of the solver
+    that succeeded, suffixed " (inaccurate)" when it reached only its reduced accuracy
+    (cvxpy's OPTIMAL_INACCURATE, accepted); raises SolverError when all fail.
     """
     n = config.n_mu
     scale = 1.0 / max(n_pairs, 1)
     P = (G + config.lambda_reg * np.diag(svec_weights(n))) * scale
-    P = (P + P.T) / 2.0
-    theta = cp.Variable(P.shape[0])
-    S = cp.reshape(_lift(n) @ theta, (n, n), order="C")  # type: ignore[attr-defined]
     _, _, aa = mu_layout(config)
-    idx = np.arange(n)[aa]
-    Saa = S[idx[0] : idx[-1] + 1, idx[0] : idx[-1] + 1]
-    constraints = [(Saa + Saa.T) / 2 - config.sdp_eps * np.eye(len(idx)) >> 0]
-    # P is a Gram matrix (PSD by construction): psd_wrap skips cvxpy's eigenvalue check
-    quad = cp.quad_form(theta, cp.psd_wrap(P))  # type: ignore[attr-defined]
-    objective = cp.Minimize(quad + 2 * (lvec * scale) @ theta)
-    problem = cp.Problem(objective, constraints)
+    ev = _evaluation_problem(n, (int(aa.start), int(aa.stop)), float(config.sdp_eps))
+    ev.root.value = gram_root((P + P.T) / 2.0)
+    ev.lin.value = lvec * scale
     errors = []
     for name in solvers or config.solvers:
         try:
-            problem.solve(solver=name, **SOLVER_OPTIONS.get(name, {}))  # type: ignore[no-untyped-call]
+            with warnings.catch_warnings():  # reported through the returned name instead
+                warnings.filterwarnings("ignore", message="Solution may be inaccurate")
+                ev.problem.solve(solver=name, **SOLVER_OPTIONS.get(name, {}))  # type: ignore[no-untyped-call]
         except (cp.error.SolverError, ValueError) as exc:
             errors.append(f"{name}: {exc}")
             continue
-        if problem.status in (cp.OPTIMAL, cp.OPTIMAL_INACCURATE) and theta.value is not None:
-            return theta_to_matrix(np.asarray(theta.value, float), n), name
-        errors.append(f"{name}: status {problem.status}")
+        status, value = ev.problem.status, ev.theta.value
+        if status in (cp.OPTIMAL, cp.OPTIMAL_INACCURATE) and value is not None:
+            label = name if status == cp.OPTIMAL else f"{name} (inaccurate)"
+            return theta_to_matrix(np.asarray(value, float), n), label
+        errors.append(f"{name}: status {status}")
     raise SolverError("policy evaluation failed with every solver: " + "; ".join(errors))
 
 
@@ -536,13 +626,14 @@ def train(
     norm = normalisers or fit_normalisers(data, config)
     cm = costs or cost_model(data, norm, config)
     actions = [np.zeros((len(s), config.n_actions)) for s in data.states]  # zero policy
+    current = current_sums(data, norm, cm, config)
     S_prev = np.zeros((config.n_mu, config.n_mu))
     deltas: list[float] = []
     solvers: list[str] = []
     iterates: list[FloatArray] = []
     stop = "max_iterations"
     for _ in range(config.n_iterations):
-        g = gram(data, norm, cm, actions, config)
+        g = gram(data, norm, cm, actions, config, current)
         S, solver = solve_evaluation(g.G, g.lin, g.n_pairs, config)
         deltas.append(float(np.linalg.norm(S - S_prev)))
         solvers.append(solver)

@@ -27,6 +27,7 @@ from typing import Any
 import numpy as np
 from numpy.typing import NDArray
 
+from . import thesis_numbers
 from .device import TUNED_PARAMETERS
 from .opi import (
     OPIModel,
@@ -168,6 +169,7 @@ def validate(
         "stop_rule": model.history.stop_rule,
         "iterations": len(model.history.delta),
         "best_iteration": model.history.best + 1,
+        "inaccurate_solves": sum("(inaccurate)" in name for name in model.history.solver),
     }
     for i, name in enumerate(TUNED_PARAMETERS):
         metrics[f"saturation_{name}_lower"] = float(sat_lo[:, i].mean())
@@ -223,21 +225,7 @@ def cross_validate(
     return out
 
 
-THESIS_BASELINE = {
-    "bellman_rmse": 1.18,
-    "relative_rmse": 0.185,
-    "mean_immediate_cost": 6.4,
-    "saturation_d_plant": 0.168,
-    "saturation_theta_trig": 0.005,
-    "saturation_tau_lim_upper": 0.684,
-    "saturated_at_least_one": 0.697,
-    "sensitivity_median": 2.85,
-    "sensitivity_p95": 13.87,
-    "sensitivity_max": 24.48,
-    "cv_overfit_ratio": 1.83,
-    "S_frobenius": 35.31,
-    "S11": 32.85,
-}
+THESIS_BASELINE = thesis_numbers.BASELINE
 """Baseline values the thesis reports (Section 8.1, Table E.1), for side-by-side reading."""
 
 

@@ -165,3 +165,33 @@ def fig_8_6(effects: dict[str, tuple[str, float]]) -> Figure:
     ax.set_xlabel("change of the >= 1-saturated share vs the baseline [pp] (negative = better)")
     ax.set_title("Figure 8.6 - most impactful value of each axis")
     return fig
+
+
+CAPTIONS: dict[str, str] = {
+    "8.7": "Saturation rate of each parameter, and of at least one, per configuration. Look at "
+    "the tau_lim bars: the thesis sees them collapse under the x5 rescaling (68.4 % to 6.0 %) "
+    "while d_plant rises.",
+    "8.8": "Cumulative distribution of the policy's sensitivity to a 2 % feature perturbation. "
+    "Look at the right end: a shorter upper tail means steadier recommendations from one "
+    "block to the next.",
+    "8.9": "Saturation budget: the sum of the per-parameter saturation rates, split by "
+    "parameter. Look for the budget moving from one parameter to another (the thesis's "
+    "balloon squeeze) rather than shrinking.",
+    "C.1": "S_abl - S_base entry by entry (red: grew, blue: shrank). Look at the bottom-right "
+    "action block and at the state-action couplings beside it.",
+    "8.10": "S(lambda_h = 1) - S_baseline. Look at the diagonal of the bottom-right 3 x 3 "
+    "action block: uniformly negative is the thesis's curvature collapse.",
+    "E.1": "S_abl - S_base per discount factor. Look at the top-left entry S[1,1]: in the "
+    "thesis it dominates every panel (bias absorption, Appendix E).",
+    "F.1": "Share of each feature in the feature term of the reward; the dashed line is the "
+    "uniform 1/6. Look at how unequal the bars are under W = I; under the inverse-variance "
+    "preset they are equal by construction.",
+    "F.2": "Sensitivity CDFs under uniform and inverse-variance weights. Look at whether the "
+    "inverse-variance curve lies to the right (a more sensitive policy), as in the thesis.",
+    "G.1": "Shares of the data fit and of the Tikhonov term in the policy-evaluation "
+    "objective. Look at the lambda_reg where the regulariser's share becomes visible: it "
+    "scales with the size of the data-fit term (Eq. G.2).",
+    "G.2": "||S(i) - S(i-1)||_F per iteration for every lambda_reg, stars at S_best. Look at "
+    "whether the curves separate before lambda_reg reaches 1e-2.",
+}
+"""What to look at in each ablation figure (shown under the figure in the book)."""

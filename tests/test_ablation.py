@@ -185,3 +185,20 @@ def test_axis_comparison_puts_thesis_beside_run():
     assert t.loc["sat. >= 1 dim [%]", ("baseline", "this run")] == pytest.approx(50.0)
     assert t.loc["S_aa[tau_lim]", ("baseline", "this run")] == 0.3
     assert t[("gamma=0.7", "thesis")].isna().all()  # not a value the thesis tested
+
+
+def test_format_axis_table_units():
+    import pandas as pd
+
+    from elsa_hitl.ablation import format_axis_table
+
+    t = pd.DataFrame(
+        {"baseline": [69.7123, 13.87123, 1.0, float("nan")]},
+        index=[
+            "sat. >= 1 dim [%]",
+            "sens. p95",
+            "evaluation solves at reduced accuracy",
+            "S[1,1] (bias)",
+        ],
+    )
+    assert list(format_axis_table(t)["baseline"]) == ["69.7", "13.87", "1", "-"]

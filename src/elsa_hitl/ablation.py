@@ -683,3 +683,26 @@ def table_7_1(baseline: OPIConfig, tested: dict[str, list[Any]]) -> Any:
             }
         )
     return pd.DataFrame(rows)
+
+
+def format_axis_table(table: Any) -> Any:
+    """Display strings for axis_table / axis_comparison: shares in percent with one
+    decimal, counts as integers, everything else to four significant digits, '-' where a
+    number is missing."""
+    labels = dict(TABLE_ROWS)
+    percent = {labels[k] for k in PERCENT_ROWS if k in labels}
+    counts = {labels["inaccurate_solves"]}
+
+    def cell(label: str, value: float) -> str:
+        if not np.isfinite(value):
+            return "-"
+        if label in percent:
+            return f"{value:.1f}"
+        if label in counts:
+            return f"{value:.0f}"
+        return f"{value:.4g}"
+
+    out = table.astype(object)
+    for label in table.index:
+        out.loc[label] = [cell(str(label), float(v)) for v in table.loc[label]]
+    return out

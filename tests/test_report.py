@@ -6,10 +6,10 @@ import numpy as np
 import pytest
 
 from elsa_hitl.ablation import AXES
+from elsa_hitl.opi import History
 from elsa_hitl.report import (
     FINDINGS,
     TEXT_NUMBERS,
-    History,
     RunResults,
     band,
     bias_share_of_change,
@@ -23,10 +23,15 @@ from elsa_hitl.report import (
 from elsa_hitl.thesis_numbers import AXIS_VALUES, BASELINE, BASELINE_VALUES
 
 
+def hist(delta, best, stop_rule):
+    """An OPI history with only what the report reads."""
+    return History(delta=list(delta), solver=[], S=[], stop_rule=stop_rule, best=best)
+
+
 def thesis_as_run() -> RunResults:
     """A run whose metrics are exactly the thesis's reported numbers."""
     S = np.eye(10)
-    h = History([10.0, 5.0, 4.0, 3.35, 6.0, 5.5, 7.0], best=3, stop_rule="limit_cycle")
+    h = hist([10.0, 5.0, 4.0, 3.35, 6.0, 5.5, 7.0], best=3, stop_rule="limit_cycle")
     ablations = {axis: {v: dict(m) for v, m in AXIS_VALUES[axis].items()} for axis in AXES}
     return RunResults(
         baseline={**BASELINE, "n_pseudo_transitions": 83200},
@@ -43,7 +48,7 @@ def thesis_as_run() -> RunResults:
         ],
         S=S,
         history=h,
-        small_history=History([12.0, 3.82, 13.5, 4.0], best=1, stop_rule="no_progress"),
+        small_history=hist([12.0, 3.82, 13.5, 4.0], best=1, stop_rule="no_progress"),
         n_small=15,
         baseline_values=dict(BASELINE_VALUES),
     )
@@ -105,8 +110,8 @@ def test_matrix_helpers_known_answers():
     rng = np.random.default_rng(0)
     A = rng.normal(size=(10, 10))
     assert block_correlation(2.0 * A + 1.0, A) == pytest.approx(1.0)
-    assert band(History([5.0, 4.0, 1.0, 2.0, 3.0], 2, "x"), 3) == (1.0, 3.0)
-    assert all(math.isnan(x) for x in band(History([1.0], 0, "x"), 5))
+    assert band(hist([5.0, 4.0, 1.0, 2.0, 3.0], 2, "x"), 3) == (1.0, 3.0)
+    assert all(math.isnan(x) for x in band(hist([1.0], 0, "x"), 5))
 
 
 def test_report_table_formats_cells():

@@ -305,8 +305,15 @@ def _configs(run: dict[str, Any]) -> list[tuple[str, Any, dict[str, Any]]]:
     return out
 
 
-def _display_value(key: str, value: float) -> float:
+def display_value(key: str, value: float) -> float:
+    """A metric in the thesis's units: shares (PERCENT_ROWS) in percent, others as they are."""
     return 100.0 * value if key in PERCENT_ROWS else value
+
+
+def variant_folder(name: str) -> str:
+    """Folder of a variant's saved model under models/ablations/<axis>/ ("gamma=0.8" ->
+    "gamma_0.8", "R_a_per_dim_scale=1,1,5" -> "R_a_per_dim_scale_1-1-5")."""
+    return name.replace("=", "_").replace(",", "-")
 
 
 def axis_table(run: dict[str, Any]) -> Any:
@@ -316,7 +323,7 @@ def axis_table(run: dict[str, Any]) -> Any:
 
     configs = _configs(run)
     rows = {
-        label: [_display_value(key, m.get(key, np.nan)) for _, _, m in configs]
+        label: [display_value(key, m.get(key, np.nan)) for _, _, m in configs]
         for key, label in TABLE_ROWS
     }
     return pd.DataFrame(rows, index=[name for name, _, _ in configs]).T
@@ -332,10 +339,8 @@ def axis_comparison(axis: str, run: dict[str, Any]) -> Any:
     cols: dict[tuple[str, str], list[float]] = {}
     for name, value, m in _configs(run):
         v = base_value if value is None else value
-        cols[(name, "this run")] = [_display_value(k, m.get(k, np.nan)) for k, _ in TABLE_ROWS]
-        cols[(name, "thesis")] = [
-            _display_value(k, thesis_value(axis, v, k)) for k, _ in TABLE_ROWS
-        ]
+        cols[(name, "this run")] = [display_value(k, m.get(k, np.nan)) for k, _ in TABLE_ROWS]
+        cols[(name, "thesis")] = [display_value(k, thesis_value(axis, v, k)) for k, _ in TABLE_ROWS]
     return pd.DataFrame(
         list(zip(*cols.values(), strict=True)),
         index=[label for _, label in TABLE_ROWS],
@@ -443,7 +448,7 @@ def _ra_change(key: str, falls: bool, min_change: float = 0.0) -> Any:
         m = _pick(vs, "R_a_per_dim_scale", "1,1,5")
         if m is None or not _finite(base.get(key), m.get(key)):
             return None
-        b, x = _display_value(key, base[key]), _display_value(key, m[key])
+        b, x = display_value(key, base[key]), display_value(key, m[key])
         label = dict(TABLE_ROWS)[key]
         change = (b - x) if falls else (x - b)
         return f"{label} {b:.3g} (baseline) -> {x:.3g} (1,1,5)", change > min_change
@@ -585,7 +590,7 @@ def save_axis(run: dict[str, Any], models_dir: Any, metrics_path: Any) -> dict[s
     models_dir, metrics_path = Path(models_dir), Path(metrics_path)
     out = {"baseline": run["baseline"][1]["metrics"]}
     for name, _, model, result in run["variants"]:
-        model.save(models_dir / name.replace("=", "_").replace(",", "-"))
+        model.save(models_dir / variant_folder(name))
         out[name] = result["metrics"]
     clean = {
         k: {kk: (round(vv, 10) if isinstance(vv, float) else vv) for kk, vv in v.items()}

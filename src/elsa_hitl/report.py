@@ -26,29 +26,21 @@ from numpy.typing import NDArray
 
 from .ablation import (
     AXES,
-    PERCENT_ROWS,
     TABLE_ROWS,
     baseline_value,
+    display_value,
     judge_findings,
     most_impactful,
     thesis_metrics,
+    variant_folder,
 )
 from .features import FEATURES
-from .opi_config import OPIConfig
+from .opi import History, OPIModel
 from .thesis_numbers import AXIS_VALUES, BASELINE, BASELINE_VALUES, flat_metrics
 from .thesis_numbers import value_key as _value_key
 
 Metrics = dict[str, Any]
 FloatArray = NDArray[np.float64]
-
-
-@dataclass(frozen=True)
-class History:
-    """||S(i) - S(i-1)||_F per iteration and the 0-based index of S_best."""
-
-    delta: list[float]
-    best: int
-    stop_rule: str
 
 
 @dataclass(frozen=True)
@@ -77,11 +69,6 @@ class RunResults:
     """<w_i x_i^2> / <sum_j w_j x_j^2> under the baseline weights (Figure F.1), shape (6,)."""
 
 
-def _history(model_json: dict[str, Any]) -> History:
-    h = model_json["history"]
-    return History([float(d) for d in h["delta"]], int(h["best"]), str(h["stop_rule"]))
-
-
 def load_results(data_dir: Path, feature_shares: FloatArray | None = None) -> RunResults:
     """Read data/metrics and data/models as the stages wrote them.
 
@@ -95,36 +82,30 @@ def load_results(data_dir: Path, feature_shares: FloatArray | None = None) -> Ru
     ablation_history: dict[str, dict[str, History]] = {}
     for path in sorted((metrics / "ablations").glob("*.json")):
         axis = path.stem
-        runs = json.loads(path.read_text())
-        ablations[axis] = {}
-        ablation_S[axis] = {}
-        ablation_history[axis] = {}
-        for name, m in runs.items():
+        ablations[axis], ablation_S[axis], ablation_history[axis] = {}, {}, {}
+        for name, m in json.loads(path.read_text()).items():
             if name == "baseline":
                 continue
-            value = name.split("=", 1)[1]
-            key = _value_key(axis, value)
+            key = _value_key(axis, name.split("=", 1)[1])
             ablations[axis][key] = flat_metrics(m)
-            folder = models / "ablations" / axis / name.replace("=", "_").replace(",", "-")
+            folder = models / "ablations" / axis / variant_folder(name)
             if (folder / "model.json").exists():
-                mj = json.loads((folder / "model.json").read_text())
-                ablation_S[axis][key] = np.asarray(mj["S"], float)
-                ablation_history[axis][key] = _history(mj)
-    base_json = json.loads((models / "baseline" / "model.json").read_text())
-    small_path = models / "small_dataset" / "model.json"
-    small_json = json.loads(small_path.read_text()) if small_path.exists() else None
+                variant = OPIModel.load(folder)
+                ablation_S[axis][key] = variant.S
+                ablation_history[axis][key] = variant.history
+    base = OPIModel.load(models / "baseline")
+    small_dir = models / "small_dataset"
+    small = OPIModel.load(small_dir) if (small_dir / "model.json").exists() else None
     return RunResults(
         baseline=flat_metrics(json.loads((metrics / "baseline.json").read_text())),
         ablations=ablations,
         retained=flat_metrics(json.loads((metrics / "retained.json").read_text())),
         decisions=json.loads((metrics / "retain_decisions.json").read_text()),
-        S=np.asarray(base_json["S"], float),
-        history=_history(base_json),
-        small_history=None if small_json is None else _history(small_json),
-        n_small=0 if small_json is None else int(small_json["meta"]["n_transitions"]),
-        baseline_values={
-            axis: baseline_value(axis, OPIConfig.from_dict(base_json["config"])) for axis in AXES
-        },
+        S=base.S,
+        history=base.history,
+        small_history=None if small is None else small.history,
+        n_small=0 if small is None else int(small.meta["n_transitions"]),
+        baseline_values={axis: baseline_value(axis, base.config) for axis in AXES},
         ablation_S=ablation_S,
         ablation_history=ablation_history,
         feature_shares=feature_shares,
@@ -530,10 +511,6 @@ FINDINGS: list[tuple[str, str, Callable[[RunResults, int], Verdict]]] = [
 # --------------------------------------------------------------------------- the table
 
 
-def _display(key: str, value: float) -> float:
-    return _pct(value) if key in PERCENT_ROWS else value
-
-
 _LABELS = dict(TABLE_ROWS) | {
     "mean_immediate_cost": "mean immediate cost",
     "residual_mean": "residual mean",
@@ -586,8 +563,8 @@ def reproduction_report(r: RunResults, band_from_iteration: int = 5) -> list[dic
         number(
             "8.1 baseline",
             _LABELS.get(key, key),
-            _display(key, reported_value),
-            _display(key, float(r.baseline.get(key, math.nan))),
+            display_value(key, reported_value),
+            display_value(key, float(r.baseline.get(key, math.nan))),
         )
     for t in TEXT_NUMBERS:
         number(t.section, t.quantity, t.thesis, t.ours(r, band_from_iteration))
@@ -598,8 +575,8 @@ def reproduction_report(r: RunResults, band_from_iteration: int = 5) -> list[dic
                 number(
                     AXIS_SECTIONS[axis],
                     f"{axis} = {tested}: {_LABELS.get(key, key)}",
-                    _display(key, thesis),
-                    _display(key, float(variant.get(key, math.nan))),
+                    display_value(key, thesis),
+                    display_value(key, float(variant.get(key, math.nan))),
                 )
     for section, claim, test in FINDINGS:
         verdict = test(r, band_from_iteration)

@@ -8,22 +8,22 @@ stages:
       -p max_nan_run_s ${acquire.max_nan_run_s} && python -m elsa_hitl.nbclean book/executed/01_acquire.ipynb
     deps:
     - notebooks/01_acquire.ipynb
-    - src/elsa_hitl/acquire.py
-    - src/elsa_hitl/ankle_model.py
+    - src/elsa_hitl/sim/recording.py
+    - src/elsa_hitl/sim/ankle_model.py
     - src/elsa_hitl/device.py
     - src/elsa_hitl/healthy.py
-    - src/elsa_hitl/protocol.py
-    - src/elsa_hitl/ratings.py
+    - src/elsa_hitl/sim/protocol.py
+    - src/elsa_hitl/sim/ratings.py
     - src/elsa_hitl/rawdata.py
-    - src/elsa_hitl/segmentation.py
-    - src/elsa_hitl/virtual_checks.py
-    - src/elsa_hitl/virtual_participant.py
+    - src/elsa_hitl/device.py
+    - src/elsa_hitl/sim/checks.py
+    - src/elsa_hitl/sim/participant.py
     - src/elsa_hitl/figures/acquire.py
     - src/elsa_hitl/figures/style.py
     - src/elsa_hitl/resources/healthy_ankle_moreira2021_P1_1kmh.csv
     - src/elsa_hitl/paths.py
     - src/elsa_hitl/resources/ankle_torque_quesada2016_falisse.csv
-    - src/elsa_hitl/gait_events.py
+    - src/elsa_hitl/gait/events.py
     params:
     - acquire
     outs:
@@ -41,17 +41,17 @@ stages:
     deps:
     - notebooks/02_extract_features.ipynb
     - data/raw
-    - src/elsa_hitl/extract.py
-    - src/elsa_hitl/gait_events.py
-    - src/elsa_hitl/features.py
+    - src/elsa_hitl/gait/extract.py
+    - src/elsa_hitl/gait/events.py
+    - src/elsa_hitl/gait/features.py
     - src/elsa_hitl/rawdata.py
     - src/elsa_hitl/figures/features.py
     - src/elsa_hitl/figures/style.py
     - src/elsa_hitl/paths.py
-    - src/elsa_hitl/ankle_model.py
+    - src/elsa_hitl/sim/ankle_model.py
     - src/elsa_hitl/device.py
     - src/elsa_hitl/healthy.py
-    - src/elsa_hitl/references.py
+    - src/elsa_hitl/gait/references.py
     params:
     - extract_features
     outs:
@@ -66,18 +66,18 @@ stages:
     - notebooks/03_build_references.ipynb
     - data/raw
     - data/features
-    - src/elsa_hitl/references.py
+    - src/elsa_hitl/gait/references.py
     - src/elsa_hitl/healthy.py
     - src/elsa_hitl/resources/references_moreira2021_P1.csv
     - src/elsa_hitl/resources/healthy_ankle_moreira2021_P1_1kmh.csv
     - src/elsa_hitl/figures/features.py
     - src/elsa_hitl/figures/style.py
     - src/elsa_hitl/paths.py
-    - src/elsa_hitl/ankle_model.py
+    - src/elsa_hitl/sim/ankle_model.py
     - src/elsa_hitl/device.py
-    - src/elsa_hitl/extract.py
-    - src/elsa_hitl/features.py
-    - src/elsa_hitl/gait_events.py
+    - src/elsa_hitl/gait/extract.py
+    - src/elsa_hitl/gait/features.py
+    - src/elsa_hitl/gait/events.py
     - src/elsa_hitl/rawdata.py
     params:
     - build_references
@@ -92,15 +92,15 @@ stages:
     - notebooks/04_build_transitions.ipynb
     - data/features
     - data/references
-    - src/elsa_hitl/transitions.py
-    - src/elsa_hitl/reward.py
-    - src/elsa_hitl/opi.py
-    - src/elsa_hitl/opi_config.py
+    - src/elsa_hitl/learn/transitions.py
+    - src/elsa_hitl/learn/reward.py
+    - src/elsa_hitl/learn/opi.py
+    - src/elsa_hitl/learn/config.py
     - src/elsa_hitl/figures/opi.py
     - src/elsa_hitl/figures/style.py
     - src/elsa_hitl/paths.py
     - src/elsa_hitl/device.py
-    - src/elsa_hitl/features.py
+    - src/elsa_hitl/gait/features.py
     params:
     - build_transitions
     outs:
@@ -117,15 +117,15 @@ stages:
     deps:
     - notebooks/05_train.ipynb
     - data/transitions
-    - src/elsa_hitl/transitions.py
-    - src/elsa_hitl/reward.py
-    - src/elsa_hitl/opi.py
-    - src/elsa_hitl/opi_config.py
+    - src/elsa_hitl/learn/transitions.py
+    - src/elsa_hitl/learn/reward.py
+    - src/elsa_hitl/learn/opi.py
+    - src/elsa_hitl/learn/config.py
     - src/elsa_hitl/figures/opi.py
     - src/elsa_hitl/figures/style.py
     - src/elsa_hitl/paths.py
     - src/elsa_hitl/device.py
-    - src/elsa_hitl/features.py
+    - src/elsa_hitl/gait/features.py
     params:
     - train
     outs:
@@ -141,17 +141,17 @@ stages:
     - notebooks/06_validate.ipynb
     - data/models/baseline
     - data/transitions
-    - src/elsa_hitl/validate.py
-    - src/elsa_hitl/opi.py
-    - src/elsa_hitl/opi_config.py
-    - src/elsa_hitl/transitions.py
+    - src/elsa_hitl/learn/validate.py
+    - src/elsa_hitl/learn/opi.py
+    - src/elsa_hitl/learn/config.py
+    - src/elsa_hitl/learn/transitions.py
     - src/elsa_hitl/figures/opi.py
     - src/elsa_hitl/figures/style.py
     - src/elsa_hitl/paths.py
     - src/elsa_hitl/device.py
-    - src/elsa_hitl/features.py
-    - src/elsa_hitl/reward.py
-    - src/elsa_hitl/thesis_numbers.py
+    - src/elsa_hitl/gait/features.py
+    - src/elsa_hitl/learn/reward.py
+    - src/elsa_hitl/campaign/thesis_numbers.py
     params:
     - validate
     outs:
@@ -186,19 +186,19 @@ stages:
       - notebooks/07_ablation.ipynb
       - data/transitions
       - data/models/baseline
-      - src/elsa_hitl/ablation.py
-      - src/elsa_hitl/validate.py
-      - src/elsa_hitl/opi.py
-      - src/elsa_hitl/opi_config.py
-      - src/elsa_hitl/transitions.py
-      - src/elsa_hitl/reward.py
+      - src/elsa_hitl/campaign/ablation.py
+      - src/elsa_hitl/learn/validate.py
+      - src/elsa_hitl/learn/opi.py
+      - src/elsa_hitl/learn/config.py
+      - src/elsa_hitl/learn/transitions.py
+      - src/elsa_hitl/learn/reward.py
       - src/elsa_hitl/figures/ablation.py
       - src/elsa_hitl/figures/opi.py
       - src/elsa_hitl/figures/style.py
       - src/elsa_hitl/paths.py
       - src/elsa_hitl/device.py
-      - src/elsa_hitl/features.py
-      - src/elsa_hitl/thesis_numbers.py
+      - src/elsa_hitl/gait/features.py
+      - src/elsa_hitl/campaign/thesis_numbers.py
       params:
       - ablations.${key}
       - train
@@ -228,19 +228,19 @@ stages:
     - data/metrics/ablations/lambda_reg.json
     - data/metrics/ablations/lambda_h.json
     - data/metrics/ablations/alpha.json
-    - src/elsa_hitl/ablation.py
-    - src/elsa_hitl/validate.py
-    - src/elsa_hitl/opi.py
-    - src/elsa_hitl/opi_config.py
-    - src/elsa_hitl/transitions.py
-    - src/elsa_hitl/reward.py
+    - src/elsa_hitl/campaign/ablation.py
+    - src/elsa_hitl/learn/validate.py
+    - src/elsa_hitl/learn/opi.py
+    - src/elsa_hitl/learn/config.py
+    - src/elsa_hitl/learn/transitions.py
+    - src/elsa_hitl/learn/reward.py
     - src/elsa_hitl/figures/ablation.py
     - src/elsa_hitl/figures/opi.py
     - src/elsa_hitl/figures/style.py
     - src/elsa_hitl/paths.py
     - src/elsa_hitl/device.py
-    - src/elsa_hitl/features.py
-    - src/elsa_hitl/thesis_numbers.py
+    - src/elsa_hitl/gait/features.py
+    - src/elsa_hitl/campaign/thesis_numbers.py
     params:
     - retain
     - train
@@ -258,17 +258,17 @@ stages:
       book/executed/09_report.ipynb -p band_from_iteration ${report.band_from_iteration} && python -m
       elsa_hitl.nbclean book/executed/09_report.ipynb
     deps:
-    - src/elsa_hitl/ablation.py
+    - src/elsa_hitl/campaign/ablation.py
     - src/elsa_hitl/device.py
-    - src/elsa_hitl/features.py
-    - src/elsa_hitl/opi.py
-    - src/elsa_hitl/opi_config.py
+    - src/elsa_hitl/gait/features.py
+    - src/elsa_hitl/learn/opi.py
+    - src/elsa_hitl/learn/config.py
     - src/elsa_hitl/paths.py
-    - src/elsa_hitl/report.py
-    - src/elsa_hitl/reward.py
-    - src/elsa_hitl/thesis_numbers.py
-    - src/elsa_hitl/transitions.py
-    - src/elsa_hitl/validate.py
+    - src/elsa_hitl/campaign/report.py
+    - src/elsa_hitl/learn/reward.py
+    - src/elsa_hitl/campaign/thesis_numbers.py
+    - src/elsa_hitl/learn/transitions.py
+    - src/elsa_hitl/learn/validate.py
     - notebooks/09_report.ipynb
     - data/transitions
     - data/models/baseline

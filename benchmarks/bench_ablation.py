@@ -7,11 +7,11 @@ from __future__ import annotations
 
 import time
 
-from elsa_hitl.ablation import TABLE_7_1, run_axis
-from elsa_hitl.opi import config_from_params, train
+from elsa_hitl.campaign.ablation import TABLE_7_1, run_axis
+from elsa_hitl.learn.opi import config_from_params, train
+from elsa_hitl.learn.transitions import load_transition_set
+from elsa_hitl.learn.validate import ValidationSettings, validate
 from elsa_hitl.paths import data_dir
-from elsa_hitl.transitions import load_transition_set
-from elsa_hitl.validate import ValidationSettings, validate
 
 
 def main() -> None:

@@ -12,9 +12,9 @@ import tempfile
 import time
 from pathlib import Path
 
-from elsa_hitl.acquire import virtual_config, write_truth
 from elsa_hitl.rawdata import read_raw, write_raw
-from elsa_hitl.virtual_participant import simulate_session
+from elsa_hitl.sim.participant import simulate_session
+from elsa_hitl.sim.recording import virtual_config, write_truth
 
 
 def main(repeats: int) -> None:

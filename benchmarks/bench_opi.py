@@ -20,7 +20,8 @@ import tracemalloc
 import cvxpy as cp
 import numpy as np
 
-from elsa_hitl.opi import (
+from elsa_hitl.learn.config import OPIConfig
+from elsa_hitl.learn.opi import (
     SOLVER_OPTIONS,
     cost_model,
     fit_normalisers,
@@ -30,9 +31,8 @@ from elsa_hitl.opi import (
     solve_evaluation,
     train,
 )
-from elsa_hitl.opi_config import OPIConfig
+from elsa_hitl.learn.transitions import TransitionSet, load_transition_set
 from elsa_hitl.paths import data_dir
-from elsa_hitl.transitions import TransitionSet, load_transition_set
 
 
 def materialised_step(

@@ -9,10 +9,10 @@ from __future__ import annotations
 
 import time
 
-from elsa_hitl.opi import OPIModel
+from elsa_hitl.learn.opi import OPIModel
+from elsa_hitl.learn.transitions import load_transition_set
+from elsa_hitl.learn.validate import ValidationSettings, cross_validate, validate
 from elsa_hitl.paths import data_dir
-from elsa_hitl.transitions import load_transition_set
-from elsa_hitl.validate import ValidationSettings, cross_validate, validate
 
 
 def main() -> None:
@@ -30,7 +30,7 @@ def main() -> None:
         f"checks without CV {t1 - t0:.2f} s | {settings.cv_folds}-fold CV {t2 - t1:.2f} s | "
         f"full validation {t3 - t2:.2f} s (target < 10 s)"
     )
-    m = full["metrics"]
+    m = full.metrics
     print(
         f"bellman rmse {m['bellman_rmse']:.4f}, overfit ratio {m['cv_overfit_ratio']:.2f}, "
         f"sensitivity p95 {m['sensitivity_p95']:.2f}"

@@ -7,8 +7,8 @@ from pathlib import Path
 
 import pytest
 
-from elsa_hitl.acquire import virtual_config
-from elsa_hitl.virtual_participant import SimulatedSession, simulate_session
+from elsa_hitl.sim.participant import SimulatedSession, simulate_session
+from elsa_hitl.sim.recording import virtual_config
 
 ROOT = Path(__file__).resolve().parents[1]
 SHARED = ROOT.parent / "shared" / "data"
@@ -47,9 +47,9 @@ def clean_config():
 def default_extracted(tmp_path_factory, default_session):
     """The default participant written, read back and through extract_features:
     (raw session, cycles, blocks)."""
-    from elsa_hitl.acquire import write_truth
-    from elsa_hitl.extract import ExtractSettings, block_summary, extract_participant
+    from elsa_hitl.gait.extract import ExtractSettings, block_summary, extract_participant
     from elsa_hitl.rawdata import read_raw, write_raw
+    from elsa_hitl.sim.recording import write_truth
 
     folder = tmp_path_factory.mktemp("raw_default") / "VP01"
     write_raw(
@@ -64,8 +64,8 @@ def default_extracted(tmp_path_factory, default_session):
 @pytest.fixture(scope="session")
 def default_transitions(default_extracted):
     """The default participant through build_references and build_transitions."""
-    from elsa_hitl.references import bundled_references, participant_references
-    from elsa_hitl.transitions import build_transition_set, cycle_states
+    from elsa_hitl.gait.references import bundled_references, participant_references
+    from elsa_hitl.learn.transitions import build_transition_set, cycle_states
 
     raw, cycles, blocks = default_extracted
     stride = float(cycles.loc[cycles["valid"], "stride_s"].median())

@@ -2,7 +2,7 @@
 
 import pytest
 
-from .conftest import load_script
+from tests.conftest import load_script
 
 check = load_script("check_book")
 

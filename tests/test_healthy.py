@@ -10,9 +10,8 @@ from elsa_hitl.healthy import (
     load_moreira_csv_export,
     stance_shapes,
 )
-from elsa_hitl.virtual_checks import HEALTHY_PEAK_TORQUE_NM_PER_KG, HEALTHY_PUSH_OFF_ENERGY_J_PER_KG
-
-from .conftest import shared_path
+from elsa_hitl.sim.checks import HEALTHY_PEAK_TORQUE_NM_PER_KG, HEALTHY_PUSH_OFF_ENERGY_J_PER_KG
+from tests.conftest import shared_path
 
 
 def test_bundled_curves_rederive_from_shared_data():

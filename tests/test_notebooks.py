@@ -9,7 +9,7 @@ import sys
 import pytest
 import yaml
 
-from .conftest import ROOT
+from tests.conftest import ROOT
 
 NOTEBOOKS = sorted((ROOT / "notebooks").glob("*.ipynb"))
 STAGE_OF = {
@@ -73,7 +73,7 @@ def test_acquire_notebook_imports_a_lab_folder(tmp_path):
     import pandas as pd
     import papermill as pm
 
-    from elsa_hitl.acquire import acquire_virtual, virtual_config
+    from elsa_hitl.sim.recording import acquire_virtual, virtual_config
 
     lab = tmp_path / "lab"
     raw, _ = acquire_virtual(

@@ -16,7 +16,7 @@ from pathlib import Path
 import pytest
 import yaml
 
-from .conftest import ROOT
+from tests.conftest import ROOT
 
 pytestmark = pytest.mark.pipeline
 
@@ -164,7 +164,7 @@ def test_report_is_generated_from_the_metrics(project):
 def test_book_in_a_real_browser(project):
     """Headless Chromium opens every page from disk: loads offline, images decode, math is
     typeset, no console errors. Screenshots land in book/_build/screenshots/."""
-    from .conftest import load_script
+    from tests.conftest import load_script
 
     check = load_script("check_book")
     if check.chromium_path() is None:

@@ -7,8 +7,8 @@ import numpy as np
 import pandas as pd
 import pytest
 
-from elsa_hitl.acquire import acquire_folder, acquire_virtual, virtual_config
 from elsa_hitl.rawdata import RawDataError, derive_velocity, read_raw
+from elsa_hitl.sim.recording import acquire_folder, acquire_virtual, virtual_config
 
 
 @pytest.fixture(scope="module")

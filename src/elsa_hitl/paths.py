@@ -1,7 +1,9 @@
-"""Project paths. Nothing depends on the working directory.
+"""Project paths: the one place that knows where a stage reads and writes.
 
-The root is the folder holding `dvc.yaml`: `ELSA_HITL_ROOT` when set, else the checkout this
-package is installed from (editable install, the project's own set-up).
+The root is the project the user runs in: `ELSA_HITL_ROOT` when set, else the nearest folder at
+or above the working directory that holds `dvc.yaml` (DVC runs every stage from there). It is
+never derived from where the library is installed, so a copied project or a second clone that
+shares the first one's environment writes into itself (design.md, Conventions).
 """
 
 from __future__ import annotations
@@ -10,15 +12,25 @@ import os
 from pathlib import Path
 
 
-def project_root() -> Path:
-    """The project root (contains dvc.yaml and params.yaml)."""
+def project_root(start: Path | None = None) -> Path:
+    """The project root (contains dvc.yaml and params.yaml).
+
+    `start` (default: the working directory) is where the search upwards begins.
+    """
     env = os.environ.get("ELSA_HITL_ROOT")
-    root = Path(env) if env else Path(__file__).resolve().parents[2]
-    if not (root / "dvc.yaml").is_file():
-        raise FileNotFoundError(
-            f"{root}: no dvc.yaml; set ELSA_HITL_ROOT to the elsa-hitl checkout"
-        )
-    return root
+    if env:
+        root = Path(env).resolve()
+        if not (root / "dvc.yaml").is_file():
+            raise FileNotFoundError(f"ELSA_HITL_ROOT={env}: no dvc.yaml there")
+        return root
+    here = (start or Path.cwd()).resolve()
+    for folder in (here, *here.parents):
+        if (folder / "dvc.yaml").is_file():
+            return folder
+    raise FileNotFoundError(
+        f"{here}: no dvc.yaml here or above; run inside an elsa-hitl project "
+        "or set ELSA_HITL_ROOT to one"
+    )
 
 
 def data_dir() -> Path:
@@ -32,5 +44,5 @@ def raw_dir() -> Path:
 
 
 def shared_data_dir() -> Path:
-    """../shared/data beside the checkout (development and CI only; may not exist)."""
+    """../shared/data beside the project (development and CI only; may not exist)."""
     return project_root().parent / "shared" / "data"

@@ -29,14 +29,20 @@ from numpy.typing import NDArray
 from pydantic import BaseModel, ConfigDict, Field, ValidationError
 from scipy.signal import savgol_filter
 
-from .device import PARAMETER_UNITS, TABLE_5_2, TUNED_PARAMETERS, ParameterBounds
+from elsa_hitl.device import (
+    FSM_STATES,
+    PARAMETER_UNITS,
+    TABLE_5_2,
+    TUNED_PARAMETERS,
+    ParameterBounds,
+)
 
 BLOCK_COLUMNS = ("block", *TUNED_PARAMETERS, "comfort", "assistance")
 RATING_COLUMNS = ("comfort", "assistance")
 TELEMETRY_REQUIRED = ("t_s", "ankle_angle_deg", "ankle_torque_nm", "fsm_state")
 SIGNAL_COLUMNS = ("ankle_angle_deg", "ankle_torque_nm", "fsm_state", "ankle_velocity_dps")
 VELOCITY = "ankle_velocity_dps"
-FSM_STATES = (0, 1, 2, 3)
+
 BLOCK_FILE = re.compile(r"^block_(\d{3,})\.csv$")
 MAX_REPORTED = 25
 

@@ -7,13 +7,14 @@ from typing import Any
 import numpy as np
 from matplotlib.figure import Figure
 
-from ..device import TUNED_PARAMETERS
-from ..features import FEATURES
-from .opi import mu_labels
-from .style import PARAM_COLORS, SIM_COLOR
+from elsa_hitl.device import TUNED_PARAMETERS
+from elsa_hitl.figures.opi import mu_labels
+from elsa_hitl.figures.style import PARAM_COLORS, SIM_COLOR
+from elsa_hitl.gait.features import FEATURES
+from elsa_hitl.learn.validate import Validation
 
 
-def _configs(run: dict[str, Any]) -> list[tuple[str, dict[str, Any]]]:
+def _configs(run: dict[str, Any]) -> list[tuple[str, Validation]]:
     out = [("baseline", run["baseline"][1])]
     out += [(name, result) for name, _, _, result in run["variants"]]
     return out
@@ -28,7 +29,7 @@ def fig_saturation_by_config(run: dict[str, Any], title: str) -> Figure:
     labels = [*TUNED_PARAMETERS, ">= 1 dim"]
     x = np.arange(len(labels))
     for i, (name, res) in enumerate(cfgs):
-        m = res["metrics"]
+        m = res.metrics
         vals = [100 * m[f"saturation_{p}"] for p in TUNED_PARAMETERS] + [
             100 * m["saturated_at_least_one"]
         ]
@@ -45,7 +46,7 @@ def fig_sensitivity_cdfs(run: dict[str, Any], title: str) -> Figure:
     fig = Figure(figsize=(8.0, 4.0), layout="constrained")
     ax = fig.subplots()
     for name, res in _configs(run):
-        s = np.sort(res["arrays"]["sensitivity"])
+        s = np.sort(res.sensitivity)
         ax.plot(
             np.maximum(s, 1e-6),
             np.arange(1, s.size + 1) / s.size,
@@ -67,7 +68,7 @@ def fig_saturation_budget(run: dict[str, Any], title: str) -> Figure:
     ax = fig.subplots()
     bottom = np.zeros(len(cfgs))
     for p in TUNED_PARAMETERS:
-        vals = np.array([100 * res["metrics"][f"saturation_{p}"] for _, res in cfgs])
+        vals = np.array([100 * res.metrics[f"saturation_{p}"] for _, res in cfgs])
         ax.bar([n for n, _ in cfgs], vals, bottom=bottom, color=PARAM_COLORS[p], label=p)
         bottom += vals
     ax.set_ylabel("saturation budget [% summed over parameters]")
@@ -116,7 +117,7 @@ def fig_regulariser_share(run: dict[str, Any], title: str) -> Figure:
     """Figure G.1: data-fit vs Tikhonov shares of the policy-evaluation objective."""
     names, fit, reg = [], [], []
     for name, value, model, res in run["variants"]:
-        sse = float(np.sum(np.square(res["arrays"]["residuals"])))
+        sse = float(np.sum(np.square(res.residuals)))
         r = float(value) * float(np.sum(np.square(model.S)))
         names.append(name.split("=")[-1])
         fit.append(sse / (sse + r))

@@ -6,10 +6,8 @@ import numpy as np
 import pandas as pd
 from matplotlib.figure import Figure
 
-from ..device import PARAMETER_UNITS, TABLE_5_2, TUNED_PARAMETERS
-from ..rawdata import RawSession
-from ..segmentation import clean_cycles
-from .style import (
+from elsa_hitl.device import PARAMETER_UNITS, TABLE_5_2, TUNED_PARAMETERS, clean_cycles
+from elsa_hitl.figures.style import (
     FSM_COLORS,
     FSM_LABELS,
     HEALTHY_COLOR,
@@ -17,6 +15,7 @@ from .style import (
     RATING_COLORS,
     SIM_COLOR,
 )
+from elsa_hitl.rawdata import RawSession
 
 
 def fig_protocol(blocks: pd.DataFrame) -> Figure:

@@ -6,11 +6,11 @@ import numpy as np
 import pandas as pd
 from matplotlib.figure import Figure
 
-from ..device import PARAMETER_UNITS, TUNED_PARAMETERS
-from ..extract import REASONS
-from ..features import FEATURE_NAMES, FEATURE_UNITS, FEATURES
-from ..references import stride_events
-from .style import FSM_COLORS, FSM_LABELS, HEALTHY_COLOR, PARAM_COLORS, SIM_COLOR
+from elsa_hitl.device import PARAMETER_UNITS, TUNED_PARAMETERS
+from elsa_hitl.figures.style import FSM_COLORS, FSM_LABELS, HEALTHY_COLOR, PARAM_COLORS, SIM_COLOR
+from elsa_hitl.gait.extract import REASONS
+from elsa_hitl.gait.features import FEATURE_NAMES, FEATURE_UNITS, FEATURES
+from elsa_hitl.gait.references import stride_events
 
 EVENT_STYLE = {
     "t_hs": ("HS", "#000000"),

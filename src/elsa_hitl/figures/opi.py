@@ -7,11 +7,11 @@ import pandas as pd
 from matplotlib.figure import Figure
 from scipy.stats import norm
 
-from ..device import TUNED_PARAMETERS
-from ..features import FEATURES
-from ..opi import History, mu_layout
-from ..opi_config import OPIConfig
-from .style import PARAM_COLORS, SIM_COLOR
+from elsa_hitl.device import TUNED_PARAMETERS
+from elsa_hitl.figures.style import PARAM_COLORS, SIM_COLOR
+from elsa_hitl.gait.features import FEATURES
+from elsa_hitl.learn.config import OPIConfig
+from elsa_hitl.learn.opi import History, mu_layout
 
 
 def fig_action_coverage(

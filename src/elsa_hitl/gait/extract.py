@@ -1,0 +1,268 @@
+"""Stage `extract_features`: cycles, events, features f1-f6 and cycle reliability (5.3.2).
+
+Every detected cycle is kept in `cycles.parquet` with `valid` and `reject_reason`; the
+reasons are checked in this order and the first that applies is recorded:
+
+* ``dropout``: an empty sample inside the cycle;
+* ``missed_heel_strike``: the controller did not register this heel strike (its state
+  channel stayed in swing through the stance);
+* ``double_heel_strike``: a spurious second heel-strike detection inside the cycle;
+* ``implausible_stride``: stride outside ``stride_rel_tol`` of the block median, or outside
+  ``stride_abs_s``;
+* ``missing_events``: no maximal plantarflexion, push-off start or end found;
+* ``events_out_of_order``: not t_HS < t_MPA < t_PO,start < t_PO,end <= next t_HS;
+* ``reconstruction_failure``: torque/power unusable (push-off power never positive, torque
+  flat over the stance, or beyond the physical range);
+* ``outlier``: a feature with a robust z-score (median / 1.4826 MAD within the block, over the
+  cycles that passed the checks above) beyond ``outlier_z``.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+from pathlib import Path
+
+import numpy as np
+import pandas as pd
+from tqdm import tqdm
+
+from elsa_hitl.device import TUNED_PARAMETERS
+from elsa_hitl.gait.events import (
+    EventSettings,
+    cycle_events,
+    heel_strikes,
+    lowpass,
+    velocity_from_angle,
+)
+from elsa_hitl.gait.features import FEATURES, cycle_features
+from elsa_hitl.rawdata import RawSession, read_raw
+
+REASONS = (
+    "dropout",
+    "missed_heel_strike",
+    "double_heel_strike",
+    "implausible_stride",
+    "missing_events",
+    "events_out_of_order",
+    "reconstruction_failure",
+    "outlier",
+)
+
+
+@dataclass(frozen=True)
+class ReliabilitySettings:
+    """Cycle reliability thresholds (Section 5.3.2)."""
+
+    stride_rel_tol: float = 0.3
+    """Largest relative distance of a stride from the block median [-]."""
+    stride_abs_s: tuple[float, float] = (0.6, 3.5)
+    """Plausible stride times at any speed [s]."""
+    outlier_z: float = 3.5
+    """Robust z-score beyond which a cycle is a within-block outlier [-]."""
+    min_cycles_for_outliers: int = 8
+    """Blocks with fewer passing cycles are not screened for outliers."""
+    max_abs_torque_nm: float = 250.0
+    """Torque beyond this is a reconstruction failure [N m]."""
+    min_torque_sd_nm: float = 0.5
+    """A stance torque flatter than this is a reconstruction failure [N m]."""
+
+
+@dataclass(frozen=True)
+class ExtractSettings:
+    """Everything the stage needs (the `extract_features` section of params.yaml)."""
+
+    events: EventSettings = field(default_factory=EventSettings)
+    reliability: ReliabilitySettings = field(default_factory=ReliabilitySettings)
+
+
+def _block_cycles(
+    table: pd.DataFrame, block: int, settings: ExtractSettings
+) -> list[dict[str, object]]:
+    ev = settings.events
+    t = table["t_s"].to_numpy(float)
+    fs = 1.0 / float(np.median(np.diff(t)))
+    fsm = table["fsm_state"].to_numpy(dtype=float, na_value=np.nan)
+    angle_raw = table["ankle_angle_deg"].to_numpy(float)
+    torque_raw = table["ankle_torque_nm"].to_numpy(float)
+    angle = lowpass(angle_raw, fs, ev.angle_cutoff_hz, ev.filter_order)
+    torque = lowpass(torque_raw, fs, ev.torque_cutoff_hz, ev.filter_order)
+    if "ankle_velocity_dps" in table.columns and table["ankle_velocity_dps"].notna().any():
+        vel = lowpass(
+            table["ankle_velocity_dps"].to_numpy(float), fs, ev.angle_cutoff_hz, ev.filter_order
+        )
+    else:
+        vel = velocity_from_angle(angle, fs)
+    hs = heel_strikes(t, fsm, torque, ev)
+    rows: list[dict[str, object]] = []
+    signals = np.column_stack([angle_raw, torque_raw, fsm, vel])
+    for c in range(hs.index.size - 1):
+        a, b = int(hs.index[c]), int(hs.index[c + 1])
+        e = cycle_events(a, b, angle, torque, vel, fsm, hs.stance, hs.state_trusted)
+        row: dict[str, object] = {
+            "block": block,
+            "cycle": c,
+            "t_hs": t[a],
+            "t_mpa": t[e.mpa] if e.mpa >= 0 else np.nan,
+            "t_po_start": t[e.po_start] if e.po_start >= 0 else np.nan,
+            "t_po_end": t[e.po_end] if e.po_end >= 0 else np.nan,
+            "t_toe_off": t[min(e.toe_off, len(t) - 1)],
+            "stride_s": t[b] - t[a],
+            "hs_source": str(hs.source[c]),
+            "po_start_source": e.po_start_source,
+        }
+        found = min(e.mpa, e.po_start, e.po_end) >= 0
+        feats = (
+            cycle_features(t, angle, vel, torque, a, e.mpa, e.po_start, e.po_end)
+            if found
+            else dict.fromkeys(FEATURES, np.nan)
+        )
+        row.update(feats)
+        reason = ""
+        seg_fsm = fsm[a:b]
+        stance_states = np.isin(seg_fsm, (1, 2, 3))
+        if np.isnan(signals[max(a - 3, 0) : b]).any():  # also a heel strike found just after a gap
+            reason = "dropout"
+        elif hs.source[c] == "signal" and hs.state_trusted and not stance_states.any():
+            reason = "missed_heel_strike"
+        elif ((hs.spurious > a) & (hs.spurious < b)).any():
+            reason = "double_heel_strike"
+        elif not found:
+            reason = "missing_events"
+        elif not (a < e.mpa < e.po_start < e.po_end <= b):
+            reason = "events_out_of_order"
+        else:
+            win = torque[e.po_start : e.po_end + 1] * np.deg2rad(-vel[e.po_start : e.po_end + 1])
+            stance_tau = torque[a : e.toe_off]
+            if (
+                win.max() <= 0
+                or np.nanstd(stance_tau) < settings.reliability.min_torque_sd_nm
+                or np.nanmax(np.abs(torque[a:b])) > settings.reliability.max_abs_torque_nm
+            ):
+                reason = "reconstruction_failure"
+        row["reject_reason"] = reason
+        rows.append(row)
+    return rows
+
+
+def _screen(cycles: pd.DataFrame, settings: ReliabilitySettings) -> pd.DataFrame:
+    """Stride plausibility (block median) and within-block robust outliers, in place order."""
+    out = cycles.copy()
+    lo, hi = settings.stride_abs_s
+    for _, idx in out.groupby("block").groups.items():
+        block = out.loc[idx]
+        ok = block["reject_reason"].isin(
+            ["", "missing_events", "events_out_of_order", "reconstruction_failure"]
+        )
+        med = (
+            float(block.loc[ok, "stride_s"].median())
+            if ok.any()
+            else float(block["stride_s"].median())
+        )
+        bad_stride = (
+            (np.abs(block["stride_s"] - med) > settings.stride_rel_tol * med)
+            | (block["stride_s"] < lo)
+            | (block["stride_s"] > hi)
+        )
+        # a stride check outranks the event checks but not the sample-level ones
+        upgradable = block["reject_reason"].isin(
+            ["", "missing_events", "events_out_of_order", "reconstruction_failure"]
+        )
+        out.loc[block.index[bad_stride & upgradable], "reject_reason"] = "implausible_stride"
+    for _, idx in out.groupby("block").groups.items():
+        block = out.loc[idx]
+        passing = block[block["reject_reason"] == ""]
+        if len(passing) < settings.min_cycles_for_outliers:
+            continue
+        x = passing[list(FEATURES)]
+        centre = x.median()
+        mad = 1.4826 * (x - centre).abs().median()
+        z = (x - centre).abs() / mad.replace(0.0, np.nan)
+        flagged = (z > settings.outlier_z).any(axis=1)
+        out.loc[passing.index[flagged], "reject_reason"] = "outlier"
+    out["valid"] = out["reject_reason"] == ""
+    return out
+
+
+def extract_participant(
+    raw: RawSession, settings: ExtractSettings, progress: bool = True
+) -> pd.DataFrame:
+    """cycles.parquet content for one participant: one row per detected cycle."""
+    rows: list[dict[str, object]] = []
+    for k, table in enumerate(tqdm(raw.telemetry, desc="extracting cycles", disable=not progress)):
+        rows.extend(_block_cycles(table, int(raw.blocks["block"].iloc[k]), settings))
+    cycles = _screen(pd.DataFrame(rows), settings.reliability)
+    cycles.insert(0, "participant", raw.participant.id)
+    return cycles
+
+
+def block_summary(cycles: pd.DataFrame, raw: RawSession) -> pd.DataFrame:
+    """blocks.parquet: parameters, ratings, cycle counts by reason, and the mean and sd of
+    each feature over the block's valid cycles."""
+    b = raw.blocks[["block", *TUNED_PARAMETERS, "comfort", "assistance"]].copy()
+    b.insert(0, "participant", raw.participant.id)
+    g = cycles.groupby("block")
+    b["n_cycles"] = b["block"].map(g.size()).fillna(0).astype(int)
+    b["n_valid"] = b["block"].map(g["valid"].sum()).fillna(0).astype(int)
+    for reason in REASONS:
+        counts = cycles[cycles["reject_reason"] == reason].groupby("block").size()
+        b[f"n_{reason}"] = b["block"].map(counts).fillna(0).astype(int)
+    valid = cycles[cycles["valid"]].groupby("block")
+    b["stride_s"] = b["block"].map(valid["stride_s"].mean())
+    for f in FEATURES:
+        b[f"{f}_mean"] = b["block"].map(valid[f].mean())
+        b[f"{f}_sd"] = b["block"].map(valid[f].std())
+    return b
+
+
+def extract_settings(
+    angle_cutoff_hz: float = 12.0,
+    torque_cutoff_hz: float = 20.0,
+    filter_order: int = 4,
+    load_threshold_nm: float = 2.0,
+    bridge_s: float = 0.35,
+    min_stance_s: float = 0.3,
+    match_tol_s: float = 0.04,
+    min_state_trust: float = 0.5,
+    stride_rel_tol: float = 0.3,
+    outlier_z: float = 3.5,
+    min_cycles_for_outliers: int = 8,
+) -> ExtractSettings:
+    """The settings from the flat `extract_features` section of params.yaml."""
+    return ExtractSettings(
+        events=EventSettings(
+            angle_cutoff_hz=angle_cutoff_hz,
+            torque_cutoff_hz=torque_cutoff_hz,
+            filter_order=filter_order,
+            load_threshold_nm=load_threshold_nm,
+            bridge_s=bridge_s,
+            min_stance_s=min_stance_s,
+            match_tol_s=match_tol_s,
+            min_state_trust=min_state_trust,
+        ),
+        reliability=ReliabilitySettings(
+            stride_rel_tol=stride_rel_tol,
+            outlier_z=outlier_z,
+            min_cycles_for_outliers=min_cycles_for_outliers,
+        ),
+    )
+
+
+def run_extract(
+    raw_root: Path, out_dir: Path, settings: ExtractSettings, progress: bool = True
+) -> tuple[pd.DataFrame, pd.DataFrame]:
+    """The stage: every participant under raw_root -> out_dir/cycles.parquet, blocks.parquet."""
+    folders = sorted(p for p in raw_root.iterdir() if p.is_dir())
+    if not folders:
+        raise FileNotFoundError(f"{raw_root}: no participant folders (run the acquire stage)")
+    cycles, blocks = [], []
+    for folder in folders:
+        raw = read_raw(folder)
+        c = extract_participant(raw, settings, progress=progress)
+        cycles.append(c)
+        blocks.append(block_summary(c, raw))
+    all_cycles = pd.concat(cycles, ignore_index=True)
+    all_blocks = pd.concat(blocks, ignore_index=True)
+    out_dir.mkdir(parents=True, exist_ok=True)
+    all_cycles.to_parquet(out_dir / "cycles.parquet", index=False)
+    all_blocks.to_parquet(out_dir / "blocks.parquet", index=False)
+    return all_cycles, all_blocks

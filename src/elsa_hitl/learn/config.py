@@ -1,0 +1,109 @@
+"""Configuration of Offline Policy Iteration, mirroring Table 6.2 of the thesis."""
+
+from __future__ import annotations
+
+import dataclasses
+from dataclasses import dataclass, field
+from typing import Any, Literal
+
+import numpy as np
+from numpy.typing import NDArray
+
+from elsa_hitl.device import TABLE_5_2, ParameterBounds
+
+
+@dataclass(frozen=True)
+class OPIConfig:
+    """OPI settings (Table 6.2); defaults are the baseline of Table 7.1."""
+
+    n_features: int = 6
+    """State dimension (features f1-f6, Table 5.1)."""
+    n_actions: int = 3
+    """Action dimension (d_plant, theta_trig, tau_lim updates, Eq. 5.3)."""
+    gamma: float = 0.9
+    """Discount factor of the Bellman cost-to-go (Eq. 5.13)."""
+    n_iterations: int = 30
+    """Largest number of policy-iteration steps."""
+    tol: float = 1e-4
+    """Strict convergence tolerance on ||S(i) - S(i-1)||_F (Eq. 6.3)."""
+    lambda_h: float = 0.5
+    """Weight of the human-feedback reward (Eq. 5.6)."""
+    alpha: float = 0.5
+    """Comfort vs perceived-assistance balance (Eq. 5.8)."""
+    feature_weights: tuple[float, ...] = (1.0, 1.0, 1.0, 1.0, 1.0, 1.0)
+    """w_i of the prosthesis reward (Eq. 5.7); uniform in the baseline."""
+    R_a: tuple[tuple[float, ...], ...] = ((1.0, 0.0, 0.0), (0.0, 1.0, 0.0), (0.0, 0.0, 1.0))
+    """Action-cost matrix of Eq. 5.7, on normalised actions."""
+    R_a_per_dim_scale: tuple[float, ...] = (1.0, 1.0, 1.0)
+    """Per-parameter scale s of the action cost: R = diag(sqrt s) R_a diag(sqrt s)."""
+    sdp_eps: float = 1e-6
+    """Margin of the SDP constraint S_aa >= sdp_eps I (Eq. 5.14)."""
+    lambda_reg: float = 0.0
+    """Tikhonov weight on ||S||_F^2 added to the summed squared residuals (Eq. 6.2)."""
+    cost_shift_margin: float = 1e-3
+    """epsilon of the cost shift c = max r + epsilon (Eq. 5.10)."""
+    use_bias: bool = True
+    """Include the constant 1 in mu = [1; s; a] (Eq. 6.1)."""
+    reward_on: Literal["next", "current"] = "next"
+    """'next': reward of transition k from block k+1's cycle state and ratings (the outcome of
+    the update; design decision 1); 'current': U(x_k, u_k) of block k."""
+    state_scaling: Literal["max_abs", "minmax"] = "max_abs"
+    """'max_abs': s / max|s| per feature (zero-preserving; design decision 2); 'minmax': to
+    [-1, 1] by the training range (Section 6.4)."""
+    cycle_max_period: int = 4
+    """Limit-cycle detector: longest period searched in the ||dS||_F history."""
+    cycle_rtol: float = 0.02
+    """Limit-cycle detector: relative tolerance for two levels to count as equal."""
+    cycle_repeats: int = 2
+    """Limit-cycle detector: full periods that must repeat."""
+    stagnation_window: int = 6
+    """Plateau detector: window over which the oscillation amplitude is measured."""
+    stagnation_atol: float = 1e-6
+    """Plateau detector: amplitude (max - min of ||dS||_F in the window) below which it fires."""
+    stagnation_patience: int = 10
+    """No-progress detector: iterations without a new minimum of ||dS||_F before it fires."""
+    solvers: tuple[str, ...] = ("CLARABEL", "SCS")
+    """Solvers tried in order for policy evaluation."""
+    bounds: ParameterBounds = field(default_factory=lambda: TABLE_5_2)
+    """Admissible parameter bounds (Table 5.2)."""
+
+    @property
+    def n_mu(self) -> int:
+        """Length of mu = [1; s; a] (10 with the bias, 9 without)."""
+        return self.n_features + self.n_actions + (1 if self.use_bias else 0)
+
+    @property
+    def action_cost(self) -> NDArray[np.float64]:
+        """R of Eq. 5.7 with the per-dimension scale applied, shape (3, 3)."""
+        base = np.asarray(self.R_a, dtype=float)
+        root = np.sqrt(np.asarray(self.R_a_per_dim_scale, dtype=float))
+        return np.asarray(root[:, None] * base * root[None, :], dtype=float)
+
+    def replace(self, **changes: Any) -> OPIConfig:
+        """A copy with some fields changed (one factor at a time)."""
+        return dataclasses.replace(self, **changes)
+
+    def to_dict(self) -> dict[str, Any]:
+        """Plain data (for saved models and metrics)."""
+        d = dataclasses.asdict(self)
+        d["bounds"] = {"lower": self.bounds.lower.tolist(), "upper": self.bounds.upper.tolist()}
+        return d
+
+    @classmethod
+    def from_dict(cls, d: dict[str, Any]) -> OPIConfig:
+        """Inverse of to_dict."""
+        d = dict(d)
+        b = d.pop("bounds", None)
+        for key in ("feature_weights", "R_a_per_dim_scale", "solvers"):
+            if key in d:
+                d[key] = tuple(d[key])
+        if "R_a" in d:
+            d["R_a"] = tuple(tuple(row) for row in d["R_a"])
+        cfg = cls(**d)
+        if b is not None:
+            lo, hi = b["lower"], b["upper"]
+            cfg = dataclasses.replace(
+                cfg,
+                bounds=ParameterBounds((lo[0], hi[0]), (lo[1], hi[1]), (lo[2], hi[2])),
+            )
+        return cfg

@@ -1,0 +1,368 @@
+"""One-degree-of-freedom ankle under ELSA's finite-state impedance controller.
+
+The model follows the three stance rockers of clinical gait analysis, each a different
+mechanical contact between foot and ground, and Eq. 3.1 of the thesis per FSM phase:
+
+* heel rocker (FSM 1, early stance / plantarflexion): the foot pivots about the heel under
+  the body-load moment of the heel lever, ``-w(u) m g l_heel``; the controller resists with
+  ``tau = k_plant (theta - theta_eq) + d_plant dtheta`` (Eq. 3.1). The drop ends when the
+  forefoot reaches the ground (foot flat), i.e. when theta meets the shank progression.
+  Low ``d_plant`` gives a fast, deep drop (foot slap); high ``d_plant`` a slow, small one.
+* ankle rocker (FSM 2, rollover / dorsiflexion): the foot is flat; the body rotates the
+  shank over it, so theta follows the participant's shank progression phi(u) and the
+  controller returns ``tau = k_dors (theta - theta_eq) + d_dors dtheta`` (Eq. 3.1).
+* forefoot rocker (FSM 3, push-off): entered when theta reaches ``theta_trig``; the motor
+  torque rises in time (time-based assistance, Appendix A.2.3) to at most ``tau_lim`` and adds
+  to the passive parallel spring. The heel lifts when this torque exceeds the moment the
+  body weight exerts at the forefoot, ``w(u) m g l_fore``; the foot then plantarflexes under
+  the torque difference against the effective inertia of the body it vaults. Motor torque
+  falls with velocity (linear torque-speed curve) and the joint velocity is limited.
+* swing (FSM 0): after toe-off a position controller returns the foot to the next heel-strike
+  angle on a minimum-jerk path.
+
+Sign conventions: theta dorsiflexion positive [deg]; tau plantarflexion moment positive
+[N m]; mechanical power ``P = -tau * dtheta`` (positive when a plantarflexor moment
+plantarflexes the ankle, the push-off generation).
+
+All functions are vectorised over cycles: inputs of shape (n_cycles,), outputs of shape
+(n_cycles, n_steps) on a fixed local time grid starting at heel strike.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+from numpy.typing import NDArray
+
+from elsa_hitl.device import (
+    FSM_EARLY_STANCE,
+    FSM_PUSH_OFF,
+    FSM_ROLLOVER,
+    FSM_SWING,
+    Actuator,
+    FixedController,
+)
+from elsa_hitl.healthy import GRAVITY, StanceShapes
+
+FloatArray = NDArray[np.float64]
+
+RAD_PER_DEG = np.pi / 180.0
+
+
+
+@dataclass(frozen=True)
+class BodyModel:
+    """Mechanical constants of the participant-prosthesis system (documented assumptions)."""
+
+    l_heel: float = 0.06
+    """Heel lever at initial contact: horizontal distance ankle to heel contact [m]; it
+    shrinks linearly to zero as the centre of pressure reaches the ankle (the healthy moment's
+    sign change, `StanceShapes.u_cop_at_ankle`)."""
+    l_fore: float = 0.15
+    """Forefoot lever: ankle to metatarsal heads [m]; with the healthy load share it bounds
+    the body-load moment near the healthy peak ankle moment (about 1.4 N m/kg)."""
+    body_stiffness: float = 15.0
+    """Compliance of the shank progression to ankle torque while the foot is flat: the body
+    yields by tau / body_stiffness from its intended progression [N m/deg]."""
+    body_damping: float = 0.05
+    """Viscous part of that coupling [N m/(deg/s)]."""
+    push_off_inertia: float = 0.25
+    """Effective inertia about the ankle once the heel lifts (foot plus the share of the
+    body the forefoot rocker vaults) [kg m^2]."""
+    push_off_damping: float = 0.5
+    """Resistance of the loaded limb to plantarflexion velocity once the heel lifts, at full
+    load; it scales with the load share, so the unloading foot speeds up and the torque
+    decays through the motor's torque-speed curve before toe-off [N m/(deg/s)]."""
+    unloaded_damping_share: float = 0.5
+    """Share of push_off_damping left when the limb is unloaded (the shank and thigh the
+    foot still drives through pre-swing) [-]."""
+    foot_inertia: float = 0.012
+    """Prosthetic foot inertia about the ankle, used in swing [kg m^2]."""
+    post_peak_progression: float = 0.12
+    """Further shank progression after the healthy dorsiflexion peak, as a fraction of the
+    progression amplitude, reached at toe-off [-]."""
+    rollover_onset_velocity: float = 2.0
+    """Dorsiflexion velocity that ends FSM 1 (foot flat, rollover begins) [deg/s]."""
+    swing_damping: float = 0.01
+    """Viscous friction of the foot in swing [N m/(deg/s)]."""
+    hold_stiffness: float = 12.0
+    """Position-hold stiffness of the swing controller when a heel strike is missed [N m/deg]."""
+
+
+@dataclass(frozen=True)
+class CycleInputs:
+    """Per-cycle drive of the ankle model; every field has shape (n_cycles,)."""
+
+    stride_s: FloatArray
+    """Stride time, heel strike to next heel strike [s]."""
+    stance_frac: FloatArray
+    """Stance duration / stride time [-]."""
+    d_plant: FloatArray
+    """Plantarflexion damping [N m/(deg/s)]."""
+    theta_trig: FloatArray
+    """Push-off trigger angle [deg]."""
+    tau_lim: FloatArray
+    """Push-off motor torque limit [N m]."""
+    theta_hs: FloatArray
+    """Ankle angle at this heel strike [deg]."""
+    theta_hs_next: FloatArray
+    """Ankle angle at the next heel strike (swing target) [deg]."""
+    contact_angle: FloatArray
+    """Foot-to-ground angle at initial contact (toes up) [deg]."""
+    progression_amp: FloatArray
+    """Amplitude of shank progression over the flat foot, MPA to healthy peak [deg]."""
+    load_gain: FloatArray
+    """Scale of the limb load relative to body weight (fatigue, caution) [-]."""
+    mass_kg: FloatArray
+    """Body mass [kg]."""
+    missed_hs: NDArray[np.bool_]
+    """True where the controller misses this heel strike and stays in swing mode."""
+
+
+@dataclass(frozen=True)
+class CycleTrajectories:
+    """Noise-free simulated cycles on the local grid t = j * dt from heel strike.
+
+    Arrays of shape (n_cycles, n_steps); samples past a cycle's stride time are padding
+    (the value of the last sample). Event times are of shape (n_cycles,), NaN when absent.
+    """
+
+    dt: float
+    theta: FloatArray
+    """Ankle angle [deg]."""
+    omega: FloatArray
+    """Ankle velocity [deg/s]."""
+    tau: FloatArray
+    """Ankle torque, plantarflexion positive [N m]."""
+    fsm: NDArray[np.int8]
+    """FSM state 0-3."""
+    t_mpa: FloatArray
+    """Time of maximal plantarflexion after heel strike (foot flat) [s]."""
+    t_trigger: FloatArray
+    """Entry into push-off (theta reaches theta_trig) [s]."""
+    t_heel_off: FloatArray
+    """Heel lift, onset of push-off generation [s]."""
+    t_po_end: FloatArray
+    """End of push-off power generation (power back to <= 0) [s]."""
+    t_toe_off: FloatArray
+    """Toe-off, end of stance [s]."""
+
+
+def _interp_rows(x: FloatArray, xp: FloatArray, fp: FloatArray) -> FloatArray:
+    return np.interp(x, xp, fp)
+
+
+def _spring(theta: FloatArray, act: Actuator) -> FloatArray:
+    return act.spring_k * np.maximum(theta - act.spring_theta0, 0.0)
+
+
+def simulate_cycles(
+    inputs: CycleInputs,
+    shapes: StanceShapes,
+    controller: FixedController,
+    actuator: Actuator,
+    body: BodyModel,
+    dt: float = 1e-3,
+) -> CycleTrajectories:
+    """Integrate every cycle from heel strike to the next heel strike.
+
+    Stance uses semi-implicit Euler (damping implicit) at step ``dt`` [s]; swing is a
+    minimum-jerk position trajectory. Returns noise-free trajectories and true events.
+    """
+    n = inputs.stride_s.shape[0]
+    n_steps = int(np.ceil(inputs.stride_s.max() / dt)) + 2
+    t_grid = np.arange(n_steps) * dt
+    t_stance = inputs.stride_s * inputs.stance_frac
+    m = inputs.mass_kg
+    ctl, act, bod = controller, actuator, body
+
+    theta = np.zeros((n, n_steps))
+    omega = np.zeros((n, n_steps))
+    tau = np.zeros((n, n_steps))
+    fsm = np.zeros((n, n_steps), dtype=np.int8)
+
+    th = inputs.theta_hs.astype(float).copy()
+    om = np.zeros(n)
+    foot_flat = np.zeros(n, bool)
+    rollover = np.zeros(n, bool)
+    triggered = np.zeros(n, bool)
+    heel_off = np.zeros(n, bool)
+    at_target = np.zeros(n, bool)
+    t_trig = np.full(n, np.nan)
+    t_heel = np.full(n, np.nan)
+    motor0 = np.zeros(n)
+    phi0 = inputs.theta_hs - inputs.contact_angle
+    amp = inputs.progression_amp
+    hold = inputs.missed_hs
+    kb, bb = bod.body_stiffness, bod.body_damping
+    k_conv = 1.0 / RAD_PER_DEG  # from rad to deg in the heel-off dynamics
+    n_stance_max = int(np.ceil(t_stance.max() / dt)) + 1
+
+    def progression(u: FloatArray) -> FloatArray:
+        base = np.interp(np.clip(u, 0.0, 1.0), shapes.u, shapes.progression)
+        extra = bod.post_peak_progression * np.clip(
+            (u - shapes.u_peak) / (1.0 - shapes.u_peak), 0.0, 1.0
+        )
+        return phi0 + amp * (base + extra)
+
+    # sample j = state at t_j; each step solves the state at t_{j+1} implicitly
+    for j in range(n_stance_max):
+        t = t_grid[j]
+        write = t < t_stance
+        theta[write, j] = th[write]
+        omega[write, j] = om[write]
+        tn = t + dt
+        u = tn / t_stance
+        w = inputs.load_gain * np.interp(np.clip(u, 0.0, 1.0), shapes.u, shapes.load_share)
+        phi = progression(u)
+        phidot = (phi - progression(t / t_stance)) / dt
+        m_fore = w * m * GRAVITY * bod.l_fore
+
+        # heel rocker (FSM 1): quasi-static Eq. 3.1 against the heel-lever moment
+        kp, dp = ctl.k_plant, inputs.d_plant
+        lever = bod.l_heel * np.clip(1.0 - u / shapes.u_cop_at_ankle, 0.0, 1.0)
+        m_heel = -w * m * GRAVITY * lever
+        th_h = (m_heel + kp * ctl.theta_eq + dp * th / dt) / (kp + dp / dt)
+        lands = ~foot_flat & (th_h <= phi)
+        flat = foot_flat | lands
+        # foot flat before the trigger: Eq. 3.1 (plantar gains in FSM 1, dorsi gains in FSM 2)
+        k_i = np.where(rollover, ctl.k_dors, kp)
+        d_i = np.where(rollover, ctl.d_dors, dp)
+        body_drive = kb * phi + bb * phidot + bb * th / dt
+        th_f = (body_drive + k_i * ctl.theta_eq + d_i * th / dt) / (kb + bb / dt + k_i + d_i / dt)
+        tau_f = k_i * (th_f - ctl.theta_eq) + d_i * (th_f - th) / dt
+        # push-off (FSM 3): parallel spring + time-based motor torque capped at tau_lim
+        ramp = np.clip((tn - t_trig) / ctl.rise_time_s, 0.0, 1.0)
+        motor_cmd = np.minimum(
+            motor0 + (inputs.tau_lim - motor0) * np.nan_to_num(ramp), inputs.tau_lim
+        )
+        pf_vel = np.maximum(-om, 0.0)
+        avail = act.stall_torque * np.clip(1.0 - pf_vel / act.no_load_velocity, 0.0, 1.0)
+        motor = np.where(at_target, 0.0, np.minimum(motor_cmd, avail))
+        ks = act.spring_k
+        th_p = (body_drive - motor + ks * act.spring_theta0) / (kb + bb / dt + ks)
+        th_p = np.where(th_p < act.spring_theta0, (body_drive - motor) / (kb + bb / dt), th_p)
+        tau_p = _spring(th_p, act) + motor
+        lifts = triggered & flat & ~heel_off & (tau_p > m_fore)
+        # forefoot rocker (heel off): dynamics against the vaulted body
+        free = heel_off | lifts
+        c = dt * k_conv / bod.push_off_inertia
+        drive = m_fore - _spring(th, act) - motor
+        om_start = np.where(lifts, np.minimum(om, 0.0), om)
+        om_o = (om_start + c * drive) / (
+            1.0
+            + c
+            * bod.push_off_damping
+            * (
+                bod.unloaded_damping_share
+                + (1.0 - bod.unloaded_damping_share) * np.clip(w, 0.0, 1.0)
+            )
+        )
+        om_o = np.maximum(om_o, -act.max_velocity)
+        th_o = th + om_o * dt
+        reach = free & (at_target | (th_o <= ctl.theta_tar))
+        th_o = np.where(reach, ctl.theta_tar, th_o)
+        om_o = np.where(reach, 0.0, om_o)
+        tau_o = np.where(
+            reach, np.minimum(m_fore, _spring(th_o, act) + motor), _spring(th_o, act) + motor
+        )
+        relands = free & ~reach & (om_o > 0.0) & (tau_p < m_fore)
+        free = free & ~relands
+
+        new_th = np.where(free, th_o, np.where(flat, np.where(triggered, th_p, th_f), th_h))
+        tau_heel = kp * (th_h - ctl.theta_eq) + dp * (th_h - th) / dt
+        new_tau = np.where(free, tau_o, np.where(flat, np.where(triggered, tau_p, tau_f), tau_heel))
+        new_om = np.where(free, om_o, (new_th - th) / dt)
+
+        # missed heel strike: the swing controller holds position against the rolling load
+        x_cop = -bod.l_heel + (bod.l_heel + bod.l_fore) * np.clip(u, 0.0, 1.0)
+        m_pass = w * m * GRAVITY * x_cop
+        th_hold = inputs.theta_hs + m_pass / bod.hold_stiffness
+        new_th = np.where(hold, th_hold, new_th)
+        new_om = np.where(hold, (th_hold - th) / dt, new_om)
+        new_tau = np.where(hold, m_pass, new_tau)
+
+        state = np.where(
+            triggered, FSM_PUSH_OFF, np.where(rollover, FSM_ROLLOVER, FSM_EARLY_STANCE)
+        )
+        state = np.where(hold, FSM_SWING, state)
+        fsm[write, j] = state[write]
+        if j == 0:
+            tau[:, 0] = np.where(hold, 0.0, kp * (th - ctl.theta_eq))
+        nxt = write & (tn < t_stance)
+        jn = min(j + 1, n_steps - 1)
+        tau[nxt, jn] = new_tau[nxt]
+
+        # transitions, applied to cycles still in stance
+        upd = write & ~hold
+        foot_flat |= upd & lands
+        rollover |= upd & foot_flat & (new_om > bod.rollover_onset_velocity)
+        fire = upd & rollover & ~triggered & (new_th >= inputs.theta_trig)
+        motor0 = np.where(fire, np.clip(tau_f - _spring(th_f, act), 0.0, None), motor0)
+        t_trig = np.where(fire, tn, t_trig)
+        triggered |= fire
+        t_heel = np.where(upd & lifts & np.isnan(t_heel), tn, t_heel)
+        heel_off = np.where(upd, free, heel_off)
+        at_target |= upd & reach
+        th = np.where(write, new_th, th)
+        om = np.where(write, new_om, om)
+
+    # maximal plantarflexion after heel strike: minimum angle before the trigger (or 40 %)
+    limit = np.where(np.isnan(t_trig), 0.4 * t_stance, t_trig)
+    early_win = t_grid[None, :] <= limit[:, None]
+    t_mpa = t_grid[np.argmin(np.where(early_win, theta, np.inf), axis=1)]
+
+    # ---- swing: quintic return to the next heel-strike angle that starts with the toe-off
+    # velocity (no velocity jump) and ends at rest: p(s) = p0 + V s + c3 s^3 + c4 s^4 + c5 s^5
+    th_to = th
+    om_to = om
+    t_sw = inputs.stride_s - t_stance
+    t_move = (ctl.swing_return_fraction * t_sw)[:, None]
+    s = np.clip((t_grid[None, :] - t_stance[:, None]) / t_move, 0.0, 1.0)
+    big_d = (inputs.theta_hs_next - th_to)[:, None]
+    big_v = om_to[:, None] * t_move
+    c3, c4, c5 = 10 * big_d - 6 * big_v, -15 * big_d + 8 * big_v, 6 * big_d - 3 * big_v
+    pos = big_v * s + c3 * s**3 + c4 * s**4 + c5 * s**5
+    vel = (big_v + 3 * c3 * s**2 + 4 * c4 * s**3 + 5 * c5 * s**4) / t_move
+    acc = (6 * c3 * s + 12 * c4 * s**2 + 20 * c5 * s**3) / t_move**2
+    moving = s < 1.0
+    vel = np.where(moving, vel, 0.0)
+    acc = np.where(moving, acc, 0.0)
+    sw = t_grid[None, :] >= t_stance[:, None]
+    theta = np.where(sw, th_to[:, None] + pos, theta)
+    omega = np.where(sw, vel, omega)
+    tau_sw = -(bod.foot_inertia * RAD_PER_DEG * acc + bod.swing_damping * vel)
+    # the low-level current loop ramps the stance torque down after toe-off
+    tau_to = tau[np.arange(n), np.clip(np.rint(t_stance / dt).astype(int) - 1, 0, n_steps - 1)]
+    since_to = np.maximum(t_grid[None, :] - t_stance[:, None], 0.0)
+    tau_sw = tau_sw + tau_to[:, None] * np.exp(-since_to / ctl.torque_release_s)
+    tau = np.where(sw, tau_sw, tau)
+    fsm = np.where(sw, FSM_SWING, fsm).astype(np.int8)
+    # end of push-off generation on the whole trajectory (the torque release after toe-off
+    # included): first sample after the push-off power peak with power <= 0
+    power_all = -tau * omega
+    after_trig = t_grid[None, :] >= np.nan_to_num(t_trig, nan=np.inf)[:, None]
+    j_peak = np.argmax(np.where(after_trig, power_all, -np.inf), axis=1)
+    past_peak = np.arange(n_steps)[None, :] > j_peak[:, None]
+    # stance plus the torque release (swing dorsiflexion by the motor is not push-off)
+    near_stance = t_grid[None, :] <= (t_stance + 6 * ctl.torque_release_s)[:, None]
+    ended = past_peak & near_stance & (power_all <= 0.0)
+    j_last = np.minimum(
+        np.rint((t_stance + 6 * ctl.torque_release_s) / dt).astype(int), n_steps - 1
+    )
+    j_end = np.where(ended.any(axis=1), np.argmax(ended, axis=1), j_last)
+    t_po_end = np.where(np.isnan(t_trig), np.nan, t_grid[j_end])
+    no_event = inputs.missed_hs
+    return CycleTrajectories(
+        dt=dt,
+        theta=theta,
+        omega=omega,
+        tau=tau,
+        fsm=fsm,
+        t_mpa=np.where(no_event, np.nan, t_mpa),
+        t_trigger=np.where(no_event, np.nan, t_trig),
+        t_heel_off=np.where(no_event, np.nan, t_heel),
+        t_po_end=np.where(no_event, np.nan, t_po_end),
+        t_toe_off=t_stance,
+    )

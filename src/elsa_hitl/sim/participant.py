@@ -1,0 +1,396 @@
+"""The virtual ELSA participant: a simulated session in the raw data contract.
+
+A participant walks the protocol of Section 7.1.2 (``protocol.random_schedule``): blocks of
+gait cycles at fixed parameters, random admissible updates between blocks, two ratings per
+block over its last cycles. Each cycle is simulated by ``ankle_model.simulate_cycles`` with
+stride-to-stride variability (AR(1) across cycles), slow session drift (fatigue), a short
+adaptation transient after each parameter change, sensor noise and quantisation, and a few
+corrupted cycles (missed or double heel strike in the state channel, telemetry dropouts)
+that the feature stage has to reject. Everything is drawn from one seeded generator.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+from dataclasses import dataclass, field
+from typing import Any
+
+import numpy as np
+import pandas as pd
+from numpy.typing import NDArray
+from tqdm import tqdm
+
+from elsa_hitl.device import TABLE_5_2, TUNED_PARAMETERS, Actuator, FixedController
+from elsa_hitl.healthy import StanceShapes, bundled_healthy_curves, stance_shapes
+from elsa_hitl.sim.ankle_model import BodyModel, CycleInputs, CycleTrajectories, simulate_cycles
+from elsa_hitl.sim.protocol import ProtocolConfig, random_schedule
+from elsa_hitl.sim.ratings import FeltGait, Preference, RatingScale, noise_free_scores, rate
+
+FloatArray = NDArray[np.float64]
+
+CORRUPTIONS = ("missed_hs", "double_hs", "dropout")
+
+
+@dataclass(frozen=True)
+class GaitConfig:
+    """The participant's unperturbed gait."""
+
+    mass_kg: float = 75.0
+    """Body mass [kg]."""
+    speed_kmh: float = 1.0
+    """Treadmill speed [km/h]; 1.0 km/h is the speed of the bundled healthy reference."""
+    stride_s_at_ref: float = 1.8
+    """Stride time at the reference speed of 1 km/h [s]."""
+    stride_speed_exponent: float = 0.45
+    """Stride time scales as (speed / 1 km/h)^-exponent (stride frequency rises with roughly
+    the square root of speed at slow walking) [-]."""
+    stance_frac: float = 0.64
+    """Stance share of the cycle; 0.64 is the healthy toe-off at 1 km/h (Moreira P1 GRF)."""
+    theta_hs_deg: float = 0.5
+    """Ankle angle at heel strike [deg]."""
+    contact_angle_deg: float = 16.0
+    """Foot-to-ground angle at initial contact [deg]."""
+    progression_amp_deg: float = 32.0
+    """Shank progression over the flat foot, MPA to the healthy dorsiflexion peak [deg]."""
+
+    @property
+    def stride_s(self) -> float:
+        """Mean stride time at the configured speed [s]."""
+        return float(self.stride_s_at_ref * (self.speed_kmh / 1.0) ** (-self.stride_speed_exponent))
+
+
+@dataclass(frozen=True)
+class Variability:
+    """Stride-to-stride variability: AR(1) across consecutive cycles with coefficient ``ar``."""
+
+    ar: float = 0.5
+    """Lag-one autocorrelation of the cycle perturbations [-]."""
+    stride_cv: float = 0.025
+    """Coefficient of variation of stride time [-]."""
+    stance_frac_sd: float = 0.008
+    """Sd of the stance share [-]."""
+    progression_cv: float = 0.02
+    """Coefficient of variation of the progression amplitude [-]."""
+    load_cv: float = 0.02
+    """Coefficient of variation of limb load [-]."""
+    theta_hs_sd_deg: float = 0.8
+    """Sd of the heel-strike angle [deg]."""
+    contact_sd_deg: float = 1.0
+    """Sd of the foot-ground contact angle [deg]."""
+
+
+@dataclass(frozen=True)
+class Drift:
+    """Slow changes across the session and after each parameter change."""
+
+    fatigue_stride: float = 0.03
+    """Relative stride-time increase from the first to the last cycle of the session [-]."""
+    fatigue_load: float = -0.03
+    """Relative limb-load change over the session [-]."""
+    adaptation_cycles: float = 6.0
+    """Time constant of the re-adaptation after a parameter change [cycles]."""
+    adaptation_stride: float = 0.04
+    """Relative stride-time increase on the first cycle after a change (caution) [-]."""
+    adaptation_progression: float = -0.05
+    """Relative progression change on the first cycle after a change [-]."""
+
+
+@dataclass(frozen=True)
+class SensorModel:
+    """Telemetry acquisition: sampling, noise and quantisation."""
+
+    sample_rate_hz: float = 500.0
+    """Telemetry sample rate (ELSA-like) [Hz]."""
+    angle_noise_deg: float = 0.05
+    """White noise on the joint angle [deg]."""
+    angle_lsb_deg: float = 360.0 / 16384
+    """Angle quantisation step (14-bit absolute encoder) [deg]."""
+    torque_noise_nm: float = 0.6
+    """White noise on the torque reconstructed from actuation [N m]."""
+    torque_lsb_nm: float = 0.01
+    """Torque quantisation step [N m]."""
+    velocity_noise_dps: float = 1.5
+    """White noise on the encoder velocity [deg/s]."""
+    lead_s: float = 0.4
+    """Recording before the first heel strike of a block [s]."""
+    tail_s: float = 0.3
+    """Recording after the last heel strike of a block [s]."""
+
+
+@dataclass(frozen=True)
+class CorruptionModel:
+    """Rates of corrupted cycles, drawn independently per cycle (one kind at most)."""
+
+    p_missed_hs: float = 0.012
+    """Heel strike missed by the controller: it stays in swing mode for the stance."""
+    p_double_hs: float = 0.015
+    """Spurious second heel-strike detection shortly after the real one (state-channel glitch)."""
+    p_dropout: float = 0.02
+    """Telemetry dropout: a run of empty samples inside the cycle."""
+    dropout_s: tuple[float, float] = (0.03, 0.15)
+    """Range of dropout durations [s]."""
+    double_hs_delay_s: tuple[float, float] = (0.05, 0.12)
+    """Range of delays of the spurious heel strike [s]."""
+    double_hs_gap_s: tuple[float, float] = (0.016, 0.04)
+    """Range of the spurious swing blip before it [s]."""
+
+
+@dataclass(frozen=True)
+class VirtualParticipantConfig:
+    """Everything that defines one simulated session (the `acquire` section maps onto it)."""
+
+    participant_id: str = "VP01"
+    side: str = "right"
+    seed: int = 20240601
+    gait: GaitConfig = field(default_factory=GaitConfig)
+    variability: Variability = field(default_factory=Variability)
+    drift: Drift = field(default_factory=Drift)
+    sensor: SensorModel = field(default_factory=SensorModel)
+    corruption: CorruptionModel = field(default_factory=CorruptionModel)
+    protocol: ProtocolConfig = field(default_factory=ProtocolConfig)
+    preference: Preference = field(default_factory=Preference)
+    scale: RatingScale = field(default_factory=RatingScale)
+    controller: FixedController = field(default_factory=FixedController)
+    actuator: Actuator = field(default_factory=Actuator)
+    body: BodyModel = field(default_factory=BodyModel)
+
+
+@dataclass(frozen=True)
+class SimulatedSession:
+    """A simulated session in the raw data contract plus its ground truth."""
+
+    participant: dict[str, Any]
+    """Content of participant.json."""
+    blocks: pd.DataFrame
+    """Content of blocks.csv."""
+    telemetry: list[pd.DataFrame]
+    """One block_NNN.csv table per block."""
+    truth_blocks: pd.DataFrame
+    """Per block: parameters, felt gait, latent and noise-free scores."""
+    truth_cycles: pd.DataFrame
+    """Per cycle: true event times (block time, s), stride, corruption kind."""
+    latent: dict[str, Any]
+    """The full configuration (latent model) as plain data."""
+
+
+def _ar1(rng: np.random.Generator, n: int, rho: float) -> FloatArray:
+    """Unit-variance AR(1) sequence of length n."""
+    e = rng.standard_normal(n)
+    x = np.empty(n)
+    x[0] = e[0]
+    s = np.sqrt(1.0 - rho**2)
+    for i in range(1, n):
+        x[i] = rho * x[i - 1] + s * e[i]
+    return x
+
+
+def _cycle_inputs(
+    cfg: VirtualParticipantConfig,
+    rng: np.random.Generator,
+    params: FloatArray,
+    n_total: int,
+    session_pos: FloatArray,
+    since_change: FloatArray,
+    missed: NDArray[np.bool_],
+) -> CycleInputs:
+    g, v, d = cfg.gait, cfg.variability, cfg.drift
+    n = params.shape[0]
+    adapt = np.exp(-since_change / d.adaptation_cycles)
+    stride = g.stride_s * (1 + v.stride_cv * _ar1(rng, n, v.ar))
+    stride *= (1 + d.fatigue_stride * session_pos) * (1 + d.adaptation_stride * adapt)
+    stance = g.stance_frac + v.stance_frac_sd * _ar1(rng, n, v.ar)
+    amp = g.progression_amp_deg * (1 + v.progression_cv * _ar1(rng, n, v.ar))
+    amp *= 1 + d.adaptation_progression * adapt
+    load = (1 + v.load_cv * _ar1(rng, n, v.ar)) * (1 + d.fatigue_load * session_pos)
+    hs = g.theta_hs_deg + v.theta_hs_sd_deg * _ar1(rng, n + 1, v.ar)
+    contact = g.contact_angle_deg + v.contact_sd_deg * _ar1(rng, n, v.ar)
+    return CycleInputs(
+        stride_s=stride,
+        stance_frac=stance,
+        d_plant=params[:, 0].copy(),
+        theta_trig=params[:, 1].copy(),
+        tau_lim=params[:, 2].copy(),
+        theta_hs=hs[:-1],
+        theta_hs_next=hs[1:],
+        contact_angle=contact,
+        progression_amp=amp,
+        load_gain=load,
+        mass_kg=np.full(n, g.mass_kg),
+        missed_hs=missed,
+    )
+
+
+def _cycle_truth(
+    traj: CycleTrajectories, inputs: CycleInputs, mass: float
+) -> dict[str, FloatArray]:
+    """Felt / true per-cycle quantities from the noise-free trajectories."""
+    dt = traj.dt
+    n, n_steps = traj.theta.shape
+    t = np.arange(n_steps) * dt
+    j_mpa = np.rint(np.nan_to_num(traj.t_mpa) / dt).astype(int)
+    drop = traj.theta[np.arange(n), j_mpa] - traj.theta[:, 0]
+    win = (t[None, :] >= traj.t_trigger[:, None]) & (t[None, :] < traj.t_po_end[:, None])
+    power = -traj.tau * traj.omega * np.pi / 180.0
+    energy = np.where(win, power, 0.0).sum(axis=1) * dt
+    generated = np.where(win, np.maximum(power, 0.0), 0.0).sum(axis=1) * dt
+    peak_tau = np.where(win, traj.tau, -np.inf).max(axis=1)
+    peak_vel = np.where(win, -traj.omega, -np.inf).max(axis=1)
+    bad = np.isnan(traj.t_trigger)
+    return {
+        "drop_deg": np.where(bad, np.nan, drop),
+        "delay_s": traj.t_trigger - traj.t_mpa,
+        "peak_pf_velocity_dps": np.where(bad, np.nan, peak_vel),
+        "push_off_s": traj.t_po_end - traj.t_trigger,
+        "peak_torque_nm": np.where(bad, np.nan, peak_tau),
+        "energy_net_j": np.where(bad, np.nan, energy),
+        "energy_generated_j": np.where(bad, np.nan, generated),
+        "energy_j_per_kg": np.where(bad, np.nan, generated / mass),
+        "onset_pct": 100.0 * traj.t_trigger / inputs.stride_s,
+    }
+
+
+def _sample_block(
+    traj: CycleTrajectories, hs_times: FloatArray, t_out: FloatArray
+) -> tuple[FloatArray, FloatArray, FloatArray, NDArray[np.int8]]:
+    """Resample concatenated cycles at the block times t_out (linear interpolation)."""
+    idx = np.clip(np.searchsorted(hs_times, t_out, side="right") - 1, 0, len(hs_times) - 2)
+    local = (t_out - hs_times[idx]) / traj.dt
+    j0 = np.clip(np.floor(local).astype(int), 0, traj.theta.shape[1] - 2)
+    frac = local - j0
+    out = []
+    for arr in (traj.theta, traj.omega, traj.tau):
+        out.append(arr[idx, j0] * (1 - frac) + arr[idx, j0 + 1] * frac)
+    fsm = traj.fsm[idx, np.clip(np.rint(local).astype(int), 0, traj.fsm.shape[1] - 1)]
+    return out[0], out[1], out[2], fsm
+
+
+def simulate_session(cfg: VirtualParticipantConfig, progress: bool = True) -> SimulatedSession:
+    """Simulate the whole protocol. Deterministic for a given configuration (seed included)."""
+    rng = np.random.default_rng(cfg.seed)
+    prot = cfg.protocol
+    shapes: StanceShapes = stance_shapes(bundled_healthy_curves())
+    params = random_schedule(prot, rng, TABLE_5_2)
+    n_c = prot.cycles_per_block
+    n_sim = n_c + 2  # one cycle before (lead-in swing) and one after (last heel strike)
+    total = prot.n_blocks * n_sim
+    fs = cfg.sensor.sample_rate_hz
+    corr = cfg.corruption
+    telemetry: list[pd.DataFrame] = []
+    cyc_rows: list[pd.DataFrame] = []
+    felt_rows = []
+    blocks = range(prot.n_blocks)
+    for k in tqdm(blocks, desc="simulating blocks", disable=not progress):
+        pos = (k * n_sim + np.arange(n_sim)) / max(total - 1, 1)
+        since = np.concatenate([[n_c], np.arange(n_c + 1)]).astype(float)
+        kinds = np.full(n_sim, "none", dtype=object)
+        draw = rng.random(n_sim)
+        edges = np.cumsum([corr.p_missed_hs, corr.p_double_hs, corr.p_dropout])
+        for name, lo, hi in zip(CORRUPTIONS, np.r_[0, edges[:-1]], edges, strict=True):
+            kinds[(draw >= lo) & (draw < hi)] = name
+        kinds[[0, -1]] = "none"
+        # a missed heel strike needs a clean neighbour on each side
+        missed = kinds == "missed_hs"
+        inputs = _cycle_inputs(
+            cfg, rng, np.repeat(params[k][None, :], n_sim, 0), total, pos, since, missed
+        )
+        traj = simulate_cycles(inputs, shapes, cfg.controller, cfg.actuator, cfg.body)
+        truth = _cycle_truth(traj, inputs, cfg.gait.mass_kg)
+        hs = np.concatenate([[0.0], np.cumsum(inputs.stride_s)])
+        t0 = hs[1] - cfg.sensor.lead_s
+        t1 = hs[n_c + 1] + cfg.sensor.tail_s
+        n_out = int(np.floor((t1 - t0) * fs)) + 1
+        t_out = t0 + np.arange(n_out) / fs
+        theta, omega, tau, fsm = _sample_block(traj, hs, t_out)
+        fsm = fsm.astype(float)
+        # state-channel glitch: spurious heel strike shortly after the real one
+        for i in np.flatnonzero(kinds == "double_hs"):
+            at = hs[i] + rng.uniform(*corr.double_hs_delay_s)
+            gap = rng.uniform(*corr.double_hs_gap_s)
+            fsm[(t_out >= at) & (t_out < at + gap)] = 0.0
+        s = cfg.sensor
+        theta = np.round((theta + rng.normal(0, s.angle_noise_deg, n_out)) / s.angle_lsb_deg)
+        theta *= s.angle_lsb_deg
+        tau = np.round((tau + rng.normal(0, s.torque_noise_nm, n_out)) / s.torque_lsb_nm)
+        tau *= s.torque_lsb_nm
+        omega = omega + rng.normal(0, s.velocity_noise_dps, n_out)
+        for i in np.flatnonzero(kinds == "dropout"):
+            dur = rng.uniform(*corr.dropout_s)
+            start = hs[i] + rng.uniform(0.0, inputs.stride_s[i] - dur)
+            gone = (t_out >= start) & (t_out < start + dur)
+            theta[gone] = omega[gone] = tau[gone] = fsm[gone] = np.nan
+        t_block = np.round(np.arange(n_out) / fs, 6)
+        telemetry.append(
+            pd.DataFrame(
+                {
+                    "t_s": t_block,
+                    "ankle_angle_deg": np.round(theta, 4),
+                    "ankle_torque_nm": np.round(tau, 3),
+                    "fsm_state": pd.array(fsm, dtype="Int8"),
+                    "ankle_velocity_dps": np.round(omega, 2),
+                }
+            )
+        )
+        sel = slice(1, n_c + 1)
+        c = pd.DataFrame({key: val[sel] for key, val in truth.items()})
+        c.insert(0, "cycle", np.arange(n_c))
+        c.insert(0, "block", k)
+        c["t_hs"] = hs[sel] - t0
+        for name, arr in (
+            ("t_mpa", traj.t_mpa),
+            ("t_po_start", traj.t_trigger),
+            ("t_heel_off", traj.t_heel_off),
+            ("t_po_end", traj.t_po_end),
+            ("t_toe_off", traj.t_toe_off),
+        ):
+            c[name] = hs[sel] - t0 + arr[sel]
+        c["stride_s"] = inputs.stride_s[sel]
+        c["corruption"] = kinds[sel]
+        # the stride before a missed heel strike loses its end event too
+        nxt_missed = np.r_[kinds[2 : n_c + 2] == "missed_hs"]
+        c["next_hs_missed"] = nxt_missed
+        cyc_rows.append(c)
+        rated = c.iloc[-prot.rated_cycles :]
+        clean = rated[rated["corruption"] != "missed_hs"]
+        felt_rows.append(
+            (
+                float(np.nanmean(clean["drop_deg"])),
+                float(np.nanmean(clean["onset_pct"])),
+                float(np.nanmean(clean["energy_j_per_kg"])),
+            )
+        )
+    felt_arr = np.array(felt_rows)
+    felt = FeltGait(felt_arr[:, 0], felt_arr[:, 1], felt_arr[:, 2])
+    comfort, assistance = rate(params, felt, cfg.preference, cfg.scale, rng)
+    latent_c, latent_a = noise_free_scores(params, felt, cfg.preference, cfg.scale)
+    blocks_df = pd.DataFrame(
+        {
+            "block": np.arange(prot.n_blocks),
+            **{name: np.round(params[:, i], 4) for i, name in enumerate(TUNED_PARAMETERS)},
+            "comfort": comfort,
+            "assistance": assistance,
+        }
+    )
+    truth_blocks = blocks_df.copy()
+    truth_blocks["felt_drop_deg"] = felt.drop_deg
+    truth_blocks["felt_onset_pct"] = felt.push_off_onset_pct
+    truth_blocks["felt_energy_j_per_kg"] = felt.push_off_energy_j_per_kg
+    truth_blocks["comfort_noise_free"] = latent_c
+    truth_blocks["assistance_noise_free"] = latent_a
+    participant = {
+        "id": cfg.participant_id,
+        "mass_kg": cfg.gait.mass_kg,
+        "side": cfg.side,
+        "speed_kmh": cfg.gait.speed_kmh,
+        "notes": (
+            "SIMULATED virtual participant (elsa-hitl virtual_participant), seed "
+            f"{cfg.seed}; not a real recording."
+        ),
+    }
+    return SimulatedSession(
+        participant=participant,
+        blocks=blocks_df,
+        telemetry=telemetry,
+        truth_blocks=truth_blocks.round(6),
+        truth_cycles=pd.concat(cyc_rows, ignore_index=True).round(6),
+        latent=dataclasses.asdict(cfg),
+    )

@@ -1,0 +1,149 @@
+"""Stage `acquire`: simulate the virtual participant or import a lab's recordings.
+
+Both paths end in the same place, `data/raw/<participant>/` in the raw data contract, written
+deterministically and validated by reading it back with `rawdata.read_raw`.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import json
+import shutil
+from pathlib import Path
+from typing import Any
+
+import pandas as pd
+
+from elsa_hitl.rawdata import RawSession, canonical_copy, read_raw, write_raw
+from elsa_hitl.sim.participant import (
+    CorruptionModel,
+    GaitConfig,
+    SensorModel,
+    SimulatedSession,
+    VirtualParticipantConfig,
+    simulate_session,
+)
+from elsa_hitl.sim.protocol import ProtocolConfig
+
+REPORT = "acquire_report.json"
+
+
+def virtual_config(
+    participant_id: str = "VP01",
+    seed: int = 20240601,
+    n_blocks: int = 53,
+    cycles_per_block: int = 60,
+    rated_cycles: int = 15,
+    mass_kg: float = 75.0,
+    speed_kmh: float = 1.0,
+    side: str = "right",
+    sample_rate_hz: float = 500.0,
+    corruption_scale: float = 1.0,
+) -> VirtualParticipantConfig:
+    """The virtual participant configured by the `acquire` section of params.yaml.
+
+    `corruption_scale` multiplies the default rates of corrupted cycles (0 gives clean data).
+    All other constants are the documented defaults of the dataclasses.
+    """
+    if corruption_scale < 0:
+        raise ValueError(f"acquire.corruption_scale must be >= 0, got {corruption_scale}")
+    if rated_cycles > cycles_per_block:
+        raise ValueError(
+            f"acquire.rated_cycles ({rated_cycles}) exceeds cycles_per_block ({cycles_per_block})"
+        )
+    base = CorruptionModel()
+    corruption = dataclasses.replace(
+        base,
+        p_missed_hs=base.p_missed_hs * corruption_scale,
+        p_double_hs=base.p_double_hs * corruption_scale,
+        p_dropout=base.p_dropout * corruption_scale,
+    )
+    return VirtualParticipantConfig(
+        participant_id=participant_id,
+        side=side,
+        seed=seed,
+        gait=dataclasses.replace(GaitConfig(), mass_kg=mass_kg, speed_kmh=speed_kmh),
+        sensor=dataclasses.replace(SensorModel(), sample_rate_hz=sample_rate_hz),
+        corruption=corruption,
+        protocol=dataclasses.replace(
+            ProtocolConfig(),
+            n_blocks=n_blocks,
+            cycles_per_block=cycles_per_block,
+            rated_cycles=rated_cycles,
+        ),
+    )
+
+
+def write_truth(folder: Path, session: SimulatedSession) -> None:
+    """truth/: latent model, per-block and per-cycle true values (ground-truth evaluation only)."""
+    folder.mkdir(parents=True, exist_ok=True)
+    (folder / "latent.json").write_text(
+        json.dumps(session.latent, indent=2, sort_keys=True) + "\n", encoding="utf-8"
+    )
+    session.truth_blocks.to_csv(folder / "blocks.csv", index=False, lineterminator="\n")
+    session.truth_cycles.to_csv(folder / "cycles.csv", index=False, lineterminator="\n")
+
+
+def _write_report(folder: Path, report: dict[str, Any]) -> None:
+    (folder / REPORT).write_text(json.dumps(report, indent=2, sort_keys=True) + "\n")
+
+
+def acquire_virtual(
+    config: VirtualParticipantConfig, out_root: Path, progress: bool = True
+) -> tuple[RawSession, dict[str, Any]]:
+    """Simulate, write `out_root/<id>/` (with truth/), validate by reading back."""
+    session = simulate_session(config, progress=progress)
+    dest = out_root / config.participant_id
+    if dest.exists():
+        shutil.rmtree(dest)
+    write_raw(dest, session.participant, session.blocks, session.telemetry)
+    write_truth(dest / "truth", session)
+    raw = read_raw(dest)
+    report = {
+        "source": "virtual",
+        "participant": config.participant_id,
+        "seed": config.seed,
+        "n_blocks": len(raw.telemetry),
+        "n_samples": int(sum(len(t) for t in raw.telemetry)),
+        "corrupted_cycles": session.truth_cycles["corruption"].value_counts().to_dict(),
+    }
+    _write_report(dest, report)
+    return raw, report
+
+
+def acquire_folder(
+    source: Path, out_root: Path, max_nan_run_s: float = 0.5
+) -> tuple[RawSession, dict[str, Any]]:
+    """Validate a lab's participant folder and write its canonical copy to `out_root/<id>/`."""
+    raw = read_raw(Path(source), max_nan_run_s=max_nan_run_s)
+    dest = out_root / raw.participant.id
+    if dest.exists():
+        shutil.rmtree(dest)
+    report = canonical_copy(raw, dest)
+    report["source"] = "folder"
+    _write_report(dest, report)
+    return read_raw(dest, max_nan_run_s=max_nan_run_s), report
+
+
+def run_acquire(
+    source: str,
+    out_root: Path,
+    max_nan_run_s: float = 0.5,
+    progress: bool = True,
+    **virtual: Any,
+) -> tuple[RawSession, dict[str, Any]]:
+    """The stage: `source == "virtual"` simulates, anything else is a folder to import."""
+    if out_root.exists():
+        shutil.rmtree(out_root)
+    out_root.mkdir(parents=True)
+    if source == "virtual":
+        return acquire_virtual(virtual_config(**virtual), out_root, progress=progress)
+    path = Path(source).expanduser()
+    if not path.is_dir():
+        raise FileNotFoundError(f"acquire.source: {source!r} is neither 'virtual' nor a folder")
+    return acquire_folder(path, out_root, max_nan_run_s=max_nan_run_s)
+
+
+def load_truth_cycles(participant_folder: Path) -> pd.DataFrame:
+    """truth/cycles.csv of a virtual participant (ground-truth evaluation and tests only)."""
+    return pd.read_csv(participant_folder / "truth" / "cycles.csv")

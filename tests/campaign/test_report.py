@@ -1,0 +1,119 @@
+"""The reproduction report: rows line up with the thesis's numbers, helper known answers."""
+
+import math
+
+import numpy as np
+import pytest
+
+from elsa_hitl.campaign.ablation import AXES
+from elsa_hitl.campaign.report import (
+    FINDINGS,
+    TEXT_NUMBERS,
+    RunResults,
+    band,
+    bias_share_of_change,
+    bias_share_of_shrinkage,
+    block_correlation,
+    regulariser_scale,
+    report_table,
+    reproduction_report,
+    summary,
+)
+from elsa_hitl.campaign.thesis_numbers import AXIS_VALUES, BASELINE, BASELINE_VALUES
+from elsa_hitl.learn.opi import History
+
+
+def hist(delta, best, stop_rule):
+    """An OPI history with only what the report reads."""
+    return History(delta=list(delta), solver=[], S=[], stop_rule=stop_rule, best=best)
+
+
+def thesis_as_run() -> RunResults:
+    """A run whose metrics are exactly the thesis's reported numbers."""
+    S = np.eye(10)
+    h = hist([10.0, 5.0, 4.0, 3.35, 6.0, 5.5, 7.0], best=3, stop_rule="limit_cycle")
+    ablations = {axis: {v: dict(m) for v, m in AXIS_VALUES[axis].items()} for axis in AXES}
+    return RunResults(
+        baseline={**BASELINE, "n_pseudo_transitions": 83200},
+        ablations=ablations,
+        retained=dict(AXIS_VALUES["R_a_per_dim_scale"]["1,1,5"])
+        | {k: v for k, v in BASELINE.items() if k not in AXIS_VALUES["R_a_per_dim_scale"]["1,1,5"]},
+        decisions=[
+            {
+                "axis": a,
+                "decision": "adopt" if a == "R_a_per_dim_scale" else "keep baseline",
+                "value": "1,1,5" if a == "R_a_per_dim_scale" else None,
+            }
+            for a in AXES
+        ],
+        S=S,
+        history=h,
+        small_history=hist([12.0, 3.82, 13.5, 4.0], best=1, stop_rule="no_progress"),
+        n_small=15,
+        baseline_values=dict(BASELINE_VALUES),
+    )
+
+
+def test_table_rows_line_up_with_the_thesis():
+    rows = reproduction_report(thesis_as_run())
+    numeric = [
+        r
+        for r in rows
+        if r["finding holds here"] == ""
+        and isinstance(r["thesis (real data)"], float)
+        and r["quantity"] not in {t.quantity for t in TEXT_NUMBERS}
+    ]
+    # every transcribed number of the thesis's tables appears once, matched to the same key
+    n_table = len(BASELINE) + sum(len(m) for by in AXIS_VALUES.values() for m in by.values())
+    assert len(numeric) == n_table
+    for r in numeric:
+        assert r["this run (simulated)"] == pytest.approx(r["thesis (real data)"]), r
+    # and the text numbers are all present, in the order of the chapters
+    quantities = [r["quantity"] for r in rows]
+    assert all(t.quantity in quantities for t in TEXT_NUMBERS)
+    ranks = ["8.1", "8.2", "8.3", "8.4", "B", "C", "D", "E", "F", "G"]
+    first = [next(i for i, c in enumerate(ranks) if r["section"].startswith(c)) for r in rows]
+    assert first == sorted(first)
+
+
+def test_axis_findings_hold_when_the_run_is_the_thesis():
+    rows = reproduction_report(thesis_as_run())
+    findings = [r for r in rows if r["finding holds here"]]
+    assert len(findings) >= len(FINDINGS)
+    axis_rows = [r for r in findings if "(Table" in r["section"] or r["section"] == "8.2 / C"]
+    assert axis_rows and all(r["finding holds here"] == "yes" for r in axis_rows), axis_rows
+    counts = summary(rows)
+    assert counts["findings"] == len(findings)
+    assert counts["hold"] + counts["do_not_hold"] + counts["undecided"] == counts["findings"]
+
+
+def test_regulariser_scale_reproduces_the_thesis_arithmetic():
+    """Appendix G.1: N = 83,200, RMSE 1.18, ||S||_F 35.31 -> fit 1.15e5, parity about 92,
+    1 % at about 0.9, share about 1e-5 at lambda_reg = 1e-3."""
+    g = regulariser_scale(
+        {"n_pseudo_transitions": 83200, "bellman_rmse": 1.18, "S_frobenius": 35.31}
+    )
+    assert g["fit"] == pytest.approx(1.15e5, rel=0.01)
+    assert g["reg_per_lambda"] == pytest.approx(1247, rel=0.001)
+    assert g["parity"] == pytest.approx(92, rel=0.02)
+    assert g["one_percent"] == pytest.approx(0.92, rel=0.02)
+    assert g["share_at_1e-3"] == pytest.approx(1.08e-5, rel=0.02)
+
+
+def test_matrix_helpers_known_answers():
+    ref = np.zeros((10, 10))
+    S = ref.copy()
+    S[0, 0], S[3, 3] = 3.0, 4.0  # |dS11| / ||dS|| = 3 / 5
+    assert bias_share_of_change(S, ref) == pytest.approx(0.6)
+    big, small = np.diag([10.0] + [1.0] * 9), np.diag([8.0] + [1.0] * 9)
+    assert bias_share_of_shrinkage(small, big) == pytest.approx(1.0)  # only S[1,1] shrank
+    rng = np.random.default_rng(0)
+    A = rng.normal(size=(10, 10))
+    assert block_correlation(2.0 * A + 1.0, A) == pytest.approx(1.0)
+    assert band(hist([5.0, 4.0, 1.0, 2.0, 3.0], 2, "x"), 3) == (1.0, 3.0)
+    assert all(math.isnan(x) for x in band(hist([1.0], 0, "x"), 5))
+
+
+def test_report_table_formats_cells():
+    t = report_table([{"a": 1.234567, "b": float("nan"), "c": 3, "d": "text"}])
+    assert list(t.iloc[0]) == ["1.235", "-", "3", "text"]

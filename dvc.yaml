@@ -8,22 +8,22 @@ stages:
       -p max_nan_run_s ${acquire.max_nan_run_s} && python -m elsa_hitl.nbclean book/executed/01_acquire.ipynb
     deps:
     - notebooks/01_acquire.ipynb
-    - src/elsa_hitl/sim/recording.py
-    - src/elsa_hitl/sim/ankle_model.py
     - src/elsa_hitl/device.py
-    - src/elsa_hitl/healthy.py
-    - src/elsa_hitl/sim/protocol.py
-    - src/elsa_hitl/sim/ratings.py
-    - src/elsa_hitl/rawdata.py
-    - src/elsa_hitl/device.py
-    - src/elsa_hitl/sim/checks.py
-    - src/elsa_hitl/sim/participant.py
     - src/elsa_hitl/figures/acquire.py
     - src/elsa_hitl/figures/style.py
-    - src/elsa_hitl/resources/healthy_ankle_moreira2021_P1_1kmh.csv
+    - src/elsa_hitl/healthy.py
     - src/elsa_hitl/paths.py
+    - src/elsa_hitl/rawdata.py
     - src/elsa_hitl/resources/ankle_torque_quesada2016_falisse.csv
-    - src/elsa_hitl/gait/events.py
+    - src/elsa_hitl/resources/healthy_ankle_moreira2021_P1_1kmh.csv
+    - src/elsa_hitl/sim/ankle_model.py
+    - src/elsa_hitl/sim/checks.py
+    - src/elsa_hitl/sim/participant.py
+    - src/elsa_hitl/sim/protocol.py
+    - src/elsa_hitl/sim/ratings.py
+    - src/elsa_hitl/sim/recording.py
+    - src/elsa_hitl/stages/acquire.py
+    - src/elsa_hitl/stages/common.py
     params:
     - acquire
     outs:
@@ -41,17 +41,21 @@ stages:
     deps:
     - notebooks/02_extract_features.ipynb
     - data/raw
-    - src/elsa_hitl/gait/extract.py
-    - src/elsa_hitl/gait/events.py
-    - src/elsa_hitl/gait/features.py
-    - src/elsa_hitl/rawdata.py
+    - src/elsa_hitl/device.py
     - src/elsa_hitl/figures/features.py
     - src/elsa_hitl/figures/style.py
-    - src/elsa_hitl/paths.py
-    - src/elsa_hitl/sim/ankle_model.py
-    - src/elsa_hitl/device.py
-    - src/elsa_hitl/healthy.py
+    - src/elsa_hitl/gait/events.py
+    - src/elsa_hitl/gait/extract.py
+    - src/elsa_hitl/gait/features.py
     - src/elsa_hitl/gait/references.py
+    - src/elsa_hitl/healthy.py
+    - src/elsa_hitl/paths.py
+    - src/elsa_hitl/rawdata.py
+    - src/elsa_hitl/resources/ankle_torque_quesada2016_falisse.csv
+    - src/elsa_hitl/resources/healthy_ankle_moreira2021_P1_1kmh.csv
+    - src/elsa_hitl/resources/references_moreira2021_P1.csv
+    - src/elsa_hitl/stages/common.py
+    - src/elsa_hitl/stages/extract_features.py
     params:
     - extract_features
     outs:
@@ -66,19 +70,21 @@ stages:
     - notebooks/03_build_references.ipynb
     - data/raw
     - data/features
-    - src/elsa_hitl/gait/references.py
-    - src/elsa_hitl/healthy.py
-    - src/elsa_hitl/resources/references_moreira2021_P1.csv
-    - src/elsa_hitl/resources/healthy_ankle_moreira2021_P1_1kmh.csv
+    - src/elsa_hitl/device.py
     - src/elsa_hitl/figures/features.py
     - src/elsa_hitl/figures/style.py
-    - src/elsa_hitl/paths.py
-    - src/elsa_hitl/sim/ankle_model.py
-    - src/elsa_hitl/device.py
+    - src/elsa_hitl/gait/events.py
     - src/elsa_hitl/gait/extract.py
     - src/elsa_hitl/gait/features.py
-    - src/elsa_hitl/gait/events.py
+    - src/elsa_hitl/gait/references.py
+    - src/elsa_hitl/healthy.py
+    - src/elsa_hitl/paths.py
     - src/elsa_hitl/rawdata.py
+    - src/elsa_hitl/resources/ankle_torque_quesada2016_falisse.csv
+    - src/elsa_hitl/resources/healthy_ankle_moreira2021_P1_1kmh.csv
+    - src/elsa_hitl/resources/references_moreira2021_P1.csv
+    - src/elsa_hitl/stages/build_references.py
+    - src/elsa_hitl/stages/common.py
     params:
     - build_references
     outs:
@@ -92,15 +98,17 @@ stages:
     - notebooks/04_build_transitions.ipynb
     - data/features
     - data/references
-    - src/elsa_hitl/learn/transitions.py
-    - src/elsa_hitl/learn/reward.py
-    - src/elsa_hitl/learn/opi.py
-    - src/elsa_hitl/learn/config.py
+    - src/elsa_hitl/device.py
     - src/elsa_hitl/figures/opi.py
     - src/elsa_hitl/figures/style.py
-    - src/elsa_hitl/paths.py
-    - src/elsa_hitl/device.py
     - src/elsa_hitl/gait/features.py
+    - src/elsa_hitl/learn/config.py
+    - src/elsa_hitl/learn/opi.py
+    - src/elsa_hitl/learn/reward.py
+    - src/elsa_hitl/learn/transitions.py
+    - src/elsa_hitl/paths.py
+    - src/elsa_hitl/stages/build_transitions.py
+    - src/elsa_hitl/stages/common.py
     params:
     - build_transitions
     outs:
@@ -117,15 +125,17 @@ stages:
     deps:
     - notebooks/05_train.ipynb
     - data/transitions
-    - src/elsa_hitl/learn/transitions.py
-    - src/elsa_hitl/learn/reward.py
-    - src/elsa_hitl/learn/opi.py
-    - src/elsa_hitl/learn/config.py
+    - src/elsa_hitl/device.py
     - src/elsa_hitl/figures/opi.py
     - src/elsa_hitl/figures/style.py
-    - src/elsa_hitl/paths.py
-    - src/elsa_hitl/device.py
     - src/elsa_hitl/gait/features.py
+    - src/elsa_hitl/learn/config.py
+    - src/elsa_hitl/learn/opi.py
+    - src/elsa_hitl/learn/reward.py
+    - src/elsa_hitl/learn/transitions.py
+    - src/elsa_hitl/paths.py
+    - src/elsa_hitl/stages/common.py
+    - src/elsa_hitl/stages/train.py
     params:
     - train
     outs:
@@ -141,17 +151,19 @@ stages:
     - notebooks/06_validate.ipynb
     - data/models/baseline
     - data/transitions
-    - src/elsa_hitl/learn/validate.py
-    - src/elsa_hitl/learn/opi.py
-    - src/elsa_hitl/learn/config.py
-    - src/elsa_hitl/learn/transitions.py
+    - src/elsa_hitl/campaign/thesis_numbers.py
+    - src/elsa_hitl/device.py
     - src/elsa_hitl/figures/opi.py
     - src/elsa_hitl/figures/style.py
-    - src/elsa_hitl/paths.py
-    - src/elsa_hitl/device.py
     - src/elsa_hitl/gait/features.py
+    - src/elsa_hitl/learn/config.py
+    - src/elsa_hitl/learn/opi.py
     - src/elsa_hitl/learn/reward.py
-    - src/elsa_hitl/campaign/thesis_numbers.py
+    - src/elsa_hitl/learn/transitions.py
+    - src/elsa_hitl/learn/validate.py
+    - src/elsa_hitl/paths.py
+    - src/elsa_hitl/stages/common.py
+    - src/elsa_hitl/stages/validate.py
     params:
     - validate
     outs:
@@ -187,18 +199,18 @@ stages:
       - data/transitions
       - data/models/baseline
       - src/elsa_hitl/campaign/ablation.py
-      - src/elsa_hitl/learn/validate.py
-      - src/elsa_hitl/learn/opi.py
-      - src/elsa_hitl/learn/config.py
-      - src/elsa_hitl/learn/transitions.py
-      - src/elsa_hitl/learn/reward.py
+      - src/elsa_hitl/campaign/thesis_numbers.py
+      - src/elsa_hitl/device.py
       - src/elsa_hitl/figures/ablation.py
       - src/elsa_hitl/figures/opi.py
       - src/elsa_hitl/figures/style.py
-      - src/elsa_hitl/paths.py
-      - src/elsa_hitl/device.py
       - src/elsa_hitl/gait/features.py
-      - src/elsa_hitl/campaign/thesis_numbers.py
+      - src/elsa_hitl/learn/config.py
+      - src/elsa_hitl/learn/opi.py
+      - src/elsa_hitl/learn/reward.py
+      - src/elsa_hitl/learn/transitions.py
+      - src/elsa_hitl/learn/validate.py
+      - src/elsa_hitl/paths.py
       params:
       - ablations.${key}
       - train
@@ -229,18 +241,18 @@ stages:
     - data/metrics/ablations/lambda_h.json
     - data/metrics/ablations/alpha.json
     - src/elsa_hitl/campaign/ablation.py
-    - src/elsa_hitl/learn/validate.py
-    - src/elsa_hitl/learn/opi.py
-    - src/elsa_hitl/learn/config.py
-    - src/elsa_hitl/learn/transitions.py
-    - src/elsa_hitl/learn/reward.py
+    - src/elsa_hitl/campaign/thesis_numbers.py
+    - src/elsa_hitl/device.py
     - src/elsa_hitl/figures/ablation.py
     - src/elsa_hitl/figures/opi.py
     - src/elsa_hitl/figures/style.py
-    - src/elsa_hitl/paths.py
-    - src/elsa_hitl/device.py
     - src/elsa_hitl/gait/features.py
-    - src/elsa_hitl/campaign/thesis_numbers.py
+    - src/elsa_hitl/learn/config.py
+    - src/elsa_hitl/learn/opi.py
+    - src/elsa_hitl/learn/reward.py
+    - src/elsa_hitl/learn/transitions.py
+    - src/elsa_hitl/learn/validate.py
+    - src/elsa_hitl/paths.py
     params:
     - retain
     - train
@@ -258,17 +270,6 @@ stages:
       book/executed/09_report.ipynb -p band_from_iteration ${report.band_from_iteration} && python -m
       elsa_hitl.nbclean book/executed/09_report.ipynb
     deps:
-    - src/elsa_hitl/campaign/ablation.py
-    - src/elsa_hitl/device.py
-    - src/elsa_hitl/gait/features.py
-    - src/elsa_hitl/learn/opi.py
-    - src/elsa_hitl/learn/config.py
-    - src/elsa_hitl/paths.py
-    - src/elsa_hitl/campaign/report.py
-    - src/elsa_hitl/learn/reward.py
-    - src/elsa_hitl/campaign/thesis_numbers.py
-    - src/elsa_hitl/learn/transitions.py
-    - src/elsa_hitl/learn/validate.py
     - notebooks/09_report.ipynb
     - data/transitions
     - data/models/baseline
@@ -289,6 +290,17 @@ stages:
     - data/metrics/ablations/alpha.json
     - data/metrics/retained.json
     - data/metrics/retain_decisions.json
+    - src/elsa_hitl/campaign/ablation.py
+    - src/elsa_hitl/campaign/report.py
+    - src/elsa_hitl/campaign/thesis_numbers.py
+    - src/elsa_hitl/device.py
+    - src/elsa_hitl/gait/features.py
+    - src/elsa_hitl/learn/config.py
+    - src/elsa_hitl/learn/opi.py
+    - src/elsa_hitl/learn/reward.py
+    - src/elsa_hitl/learn/transitions.py
+    - src/elsa_hitl/learn/validate.py
+    - src/elsa_hitl/paths.py
     params:
     - report
     outs:

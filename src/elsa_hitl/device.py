@@ -129,6 +129,7 @@ FSM_SWING, FSM_EARLY_STANCE, FSM_ROLLOVER, FSM_PUSH_OFF = 0, 1, 2, 3
 
 FSM_STATES = (FSM_SWING, FSM_EARLY_STANCE, FSM_ROLLOVER, FSM_PUSH_OFF)
 
+
 def fsm_heel_strike_indices(fsm: NDArray[np.float64]) -> NDArray[np.int64]:
     """Indices where the state channel goes from swing to early stance."""
     prev, cur = fsm[:-1], fsm[1:]

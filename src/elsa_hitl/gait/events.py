@@ -115,7 +115,6 @@ def loaded_periods(
     return out
 
 
-
 @dataclass(frozen=True)
 class HeelStrikes:
     """Heel strikes of one block."""

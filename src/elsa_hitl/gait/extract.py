@@ -20,7 +20,6 @@ reasons are checked in this order and the first that applies is recorded:
 from __future__ import annotations
 
 from dataclasses import dataclass, field
-from pathlib import Path
 
 import numpy as np
 import pandas as pd
@@ -35,7 +34,7 @@ from elsa_hitl.gait.events import (
     velocity_from_angle,
 )
 from elsa_hitl.gait.features import FEATURES, cycle_features
-from elsa_hitl.rawdata import RawSession, read_raw
+from elsa_hitl.rawdata import RawSession
 
 REASONS = (
     "dropout",
@@ -245,24 +244,3 @@ def extract_settings(
             min_cycles_for_outliers=min_cycles_for_outliers,
         ),
     )
-
-
-def run_extract(
-    raw_root: Path, out_dir: Path, settings: ExtractSettings, progress: bool = True
-) -> tuple[pd.DataFrame, pd.DataFrame]:
-    """The stage: every participant under raw_root -> out_dir/cycles.parquet, blocks.parquet."""
-    folders = sorted(p for p in raw_root.iterdir() if p.is_dir())
-    if not folders:
-        raise FileNotFoundError(f"{raw_root}: no participant folders (run the acquire stage)")
-    cycles, blocks = [], []
-    for folder in folders:
-        raw = read_raw(folder)
-        c = extract_participant(raw, settings, progress=progress)
-        cycles.append(c)
-        blocks.append(block_summary(c, raw))
-    all_cycles = pd.concat(cycles, ignore_index=True)
-    all_blocks = pd.concat(blocks, ignore_index=True)
-    out_dir.mkdir(parents=True, exist_ok=True)
-    all_cycles.to_parquet(out_dir / "cycles.parquet", index=False)
-    all_blocks.to_parquet(out_dir / "blocks.parquet", index=False)
-    return all_cycles, all_blocks

@@ -186,27 +186,3 @@ def load_transition_set(folder: Path) -> TransitionSet:
         participant=blocks["participant"].to_numpy(str),
         block=blocks["block"].to_numpy(np.int64),
     )
-
-
-def run_build_transitions(
-    features_dir: Path, references_csv: Path, out_dir: Path, min_cycles_per_block: int = 5
-) -> tuple[TransitionSet, pd.DataFrame, pd.DataFrame]:
-    """The stage: states from valid cycles, blocks with enough of them, real transitions.
-
-    Blocks with fewer than min_cycles_per_block valid cycles are left out (and with them the
-    transitions that touch them); the excluded blocks are listed in the returned table.
-    """
-    cycles = pd.read_parquet(features_dir / "cycles.parquet")
-    blocks = pd.read_parquet(features_dir / "blocks.parquet")
-    refs = pd.read_csv(references_csv)
-    states = cycle_states(cycles, refs)
-    counts = states.groupby(["participant", "block"]).size()
-    enough = counts[counts >= min_cycles_per_block].index
-    key = pd.MultiIndex.from_frame(states[["participant", "block"]])
-    states = states[key.isin(enough)].reset_index(drop=True)
-    bkey = pd.MultiIndex.from_frame(blocks[["participant", "block"]])
-    excluded = blocks.loc[~bkey.isin(enough), ["participant", "block", "n_valid"]]
-    data = build_transition_set(states, blocks[bkey.isin(enough)])
-    save_transitions(out_dir, states, blocks, data)
-    excluded.to_csv(out_dir / "excluded_blocks.csv", index=False, lineterminator="\n")
-    return data, states, excluded

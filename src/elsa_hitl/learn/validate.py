@@ -27,7 +27,6 @@ from typing import Any
 import numpy as np
 from numpy.typing import NDArray
 
-from elsa_hitl.campaign import thesis_numbers
 from elsa_hitl.device import TUNED_PARAMETERS
 from elsa_hitl.learn.config import OPIConfig
 from elsa_hitl.learn.opi import (
@@ -240,43 +239,3 @@ def cross_validate(
             }
         )
     return out
-
-
-THESIS_BASELINE = thesis_numbers.BASELINE
-"""Baseline values the thesis reports (Section 8.1, Table E.1), for side-by-side reading."""
-
-
-def run_validate(
-    model_dir: Any, transitions_dir: Any, out_dir: Any, settings: ValidationSettings
-) -> Validation:
-    """The stage: metrics/baseline.json (DVC metrics) and plot data (DVC plots)."""
-    import json
-    from pathlib import Path
-
-    import pandas as pd
-
-    from elsa_hitl.learn.opi import OPIModel
-    from elsa_hitl.learn.transitions import load_transition_set
-
-    model = OPIModel.load(Path(model_dir))
-    data = load_transition_set(Path(transitions_dir))
-    result = validate(model, data, settings)
-    out = Path(out_dir)
-    out.mkdir(parents=True, exist_ok=True)
-    metrics = {
-        k: (round(v, 10) if isinstance(v, float) else v) for k, v in result.metrics.items()
-    }
-    (out / "baseline.json").write_text(json.dumps(metrics, indent=1, sort_keys=True) + "\n")
-    sens = result.sensitivity
-    cdf = pd.DataFrame({"sensitivity": sens, "cdf": np.arange(1, sens.size + 1) / sens.size})
-    cdf.iloc[:: max(1, sens.size // 500)].round(8).to_csv(
-        out / "baseline_sensitivity_cdf.csv", index=False, lineterminator="\n"
-    )
-    counts, edges = np.histogram(result.residuals, bins=80)
-    pd.DataFrame({"residual": ((edges[:-1] + edges[1:]) / 2).round(8), "count": counts}).to_csv(
-        out / "baseline_residual_histogram.csv", index=False, lineterminator="\n"
-    )
-    pd.DataFrame(result.cv).drop(
-        columns=["train_transitions", "val_transitions"]
-    ).round(10).to_csv(out / "baseline_cv.csv", index=False, lineterminator="\n")
-    return result

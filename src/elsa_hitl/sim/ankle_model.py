@@ -50,7 +50,6 @@ FloatArray = NDArray[np.float64]
 RAD_PER_DEG = np.pi / 180.0
 
 
-
 @dataclass(frozen=True)
 class BodyModel:
     """Mechanical constants of the participant-prosthesis system (documented assumptions)."""

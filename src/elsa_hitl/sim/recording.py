@@ -125,25 +125,6 @@ def acquire_folder(
     return read_raw(dest, max_nan_run_s=max_nan_run_s), report
 
 
-def run_acquire(
-    source: str,
-    out_root: Path,
-    max_nan_run_s: float = 0.5,
-    progress: bool = True,
-    **virtual: Any,
-) -> tuple[RawSession, dict[str, Any]]:
-    """The stage: `source == "virtual"` simulates, anything else is a folder to import."""
-    if out_root.exists():
-        shutil.rmtree(out_root)
-    out_root.mkdir(parents=True)
-    if source == "virtual":
-        return acquire_virtual(virtual_config(**virtual), out_root, progress=progress)
-    path = Path(source).expanduser()
-    if not path.is_dir():
-        raise FileNotFoundError(f"acquire.source: {source!r} is neither 'virtual' nor a folder")
-    return acquire_folder(path, out_root, max_nan_run_s=max_nan_run_s)
-
-
 def load_truth_cycles(participant_folder: Path) -> pd.DataFrame:
     """truth/cycles.csv of a virtual participant (ground-truth evaluation and tests only)."""
     return pd.read_csv(participant_folder / "truth" / "cycles.csv")

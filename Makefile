@@ -5,7 +5,10 @@ VENV := .venv
 BIN := $(VENV)/bin
 STAMP := $(VENV)/.installed
 
-.PHONY: all install repro book test lint bench check-book clean
+.PHONY: help all install repro book test lint format bench check-book clean
+
+help:  ## list the targets
+	@awk -F':.*## ' '/^[a-z-]+:.*## /{printf "  make %-11s %s\n", $$1, $$2}' $(MAKEFILE_LIST)
 
 all: repro  ## install, then run the whole DAG to the rendered book
 
@@ -18,20 +21,31 @@ $(STAMP): requirements.lock pyproject.toml
 	$(BIN)/python -m ipykernel install --sys-prefix --name python3 --display-name "Python 3 (elsa-hitl)" >/dev/null
 	touch $(STAMP)
 
-install: $(STAMP)
+install: $(STAMP)  ## create .venv from requirements.lock (and the package, editable)
 
 repro: $(STAMP)  ## dvc repro with the project's environment first on PATH
 	PATH="$(CURDIR)/$(BIN):$$PATH" $(BIN)/dvc repro
 	@echo "Book: file://$(CURDIR)/book/_build/html/index.html"
 
-lint: $(STAMP)
+book: $(STAMP)  ## render the book from the executed notebooks (runs what it needs first)
+	PATH="$(CURDIR)/$(BIN):$$PATH" $(BIN)/dvc repro book
+	@echo "Book: file://$(CURDIR)/book/_build/html/index.html"
+
+lint: $(STAMP)  ## ruff (lint + format check), mypy --strict, import contracts, dvc.yaml deps
 	$(BIN)/ruff check src tests scripts benchmarks
+	$(BIN)/ruff format --check src tests scripts benchmarks
 	$(BIN)/mypy
+	$(BIN)/lint-imports
+	$(BIN)/python scripts/sync_dvc_deps.py --check
+
+format: $(STAMP)  ## apply ruff's fixes and formatting
+	$(BIN)/ruff check --fix src tests scripts benchmarks
+	$(BIN)/ruff format src tests scripts benchmarks
 
 test: $(STAMP) lint  ## install, lint, type-check and run every test (notebooks and DAG included)
 	PATH="$(CURDIR)/$(BIN):$$PATH" $(BIN)/python -m pytest
 
-bench: $(STAMP)
+bench: $(STAMP)  ## every benchmark in benchmarks/ (prints its figures)
 	PATH="$(CURDIR)/$(BIN):$$PATH" $(BIN)/python benchmarks/bench_acquire.py
 	PATH="$(CURDIR)/$(BIN):$$PATH" $(BIN)/python benchmarks/bench_opi.py
 	PATH="$(CURDIR)/$(BIN):$$PATH" $(BIN)/python benchmarks/bench_validate.py
@@ -41,5 +55,5 @@ bench: $(STAMP)
 check-book: $(STAMP)  ## open the built book in headless Chromium and check every page
 	$(BIN)/python scripts/check_book.py book/_build/html
 
-clean:
+clean:  ## remove the rendered book, executed notebooks and raw data
 	rm -rf book/_build book/executed/*.ipynb data/raw

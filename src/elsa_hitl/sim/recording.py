@@ -84,7 +84,8 @@ def write_truth(folder: Path, session: SimulatedSession) -> None:
     session.truth_cycles.to_csv(folder / "cycles.csv", index=False, lineterminator="\n")
 
 
-def _write_report(folder: Path, report: dict[str, Any]) -> None:
+def write_report(folder: Path, report: dict[str, Any]) -> None:
+    """acquire_report.json beside the participant's raw files (sorted keys, no timestamps)."""
     (folder / REPORT).write_text(json.dumps(report, indent=2, sort_keys=True) + "\n")
 
 
@@ -107,7 +108,7 @@ def acquire_virtual(
         "n_samples": int(sum(len(t) for t in raw.telemetry)),
         "corrupted_cycles": session.truth_cycles["corruption"].value_counts().to_dict(),
     }
-    _write_report(dest, report)
+    write_report(dest, report)
     return raw, report
 
 
@@ -121,7 +122,7 @@ def acquire_folder(
         shutil.rmtree(dest)
     report = canonical_copy(raw, dest)
     report["source"] = "folder"
-    _write_report(dest, report)
+    write_report(dest, report)
     return read_raw(dest, max_nan_run_s=max_nan_run_s), report
 
 

@@ -7,8 +7,8 @@ import shutil
 from pathlib import Path
 from typing import Any, NamedTuple
 
-from elsa_hitl.rawdata import RawSession
-from elsa_hitl.sim.recording import acquire_folder, acquire_virtual, virtual_config
+from elsa_hitl.rawdata import RawSession, canonical_copy, read_raw
+from elsa_hitl.sim.recording import acquire_virtual, virtual_config, write_report
 from elsa_hitl.stages.common import (
     data_root,
 )
@@ -61,9 +61,17 @@ def run_acquire(
     path = Path(source).expanduser()
     if not path.is_dir():
         raise FileNotFoundError(f"acquire.source: {source!r} is neither 'virtual' nor a folder")
+    if path.resolve().is_relative_to(out_root.resolve()):
+        raise ValueError(
+            f"acquire.source: {source!r} lies inside {out_root}, the stage's own output folder, "
+            "which the stage replaces; keep the lab's recordings outside data/raw"
+        )
+    session = read_raw(path, max_nan_run_s=max_nan_run_s)  # validated before anything is deleted
     _reset(out_root)
-    raw, report = acquire_folder(path, out_root, max_nan_run_s=max_nan_run_s)
-    return AcquireResult(raw, report)
+    dest = out_root / session.participant.id
+    report = canonical_copy(session, dest) | {"source": "folder"}
+    write_report(dest, report)
+    return AcquireResult(read_raw(dest, max_nan_run_s=max_nan_run_s), report)
 
 
 def _reset(folder: Path) -> None:

@@ -1,0 +1,161 @@
+"""The DAG's stages called directly (no papermill): what they write, where, and never elsewhere."""
+
+from __future__ import annotations
+
+import json
+import shutil
+
+import numpy as np
+import pandas as pd
+import pytest
+
+from elsa_hitl.gait.extract import ExtractSettings, block_summary, extract_participant
+from elsa_hitl.learn.opi import OPIModel
+from elsa_hitl.paths import project_root
+from elsa_hitl.rawdata import RawDataError, read_raw
+from elsa_hitl.stages.acquire import run_acquire
+from elsa_hitl.stages.build_references import run_build_references
+from elsa_hitl.stages.build_transitions import run_build_transitions
+from elsa_hitl.stages.extract_features import run_extract_features
+from elsa_hitl.stages.train import run_train
+from elsa_hitl.stages.validate import load_validation, run_validate
+
+ACQUIRE = dict(
+    source="virtual",
+    participant_id="VP09",
+    seed=7,
+    n_blocks=8,
+    cycles_per_block=20,
+    rated_cycles=8,
+    mass_kg=75.0,
+    speed_kmh=1.0,
+    side="right",
+    sample_rate_hz=500.0,
+    corruption_scale=1.0,
+    max_nan_run_s=0.5,
+)
+EXTRACT = dict(
+    angle_cutoff_hz=12.0,
+    torque_cutoff_hz=20.0,
+    filter_order=4,
+    load_threshold_nm=2.0,
+    bridge_s=0.35,
+    min_stance_s=0.3,
+    match_tol_s=0.04,
+    min_state_trust=0.5,
+    stride_rel_tol=0.3,
+    outlier_z=3.5,
+    min_cycles_for_outliers=8,
+)
+TRAIN = dict(
+    gamma=0.9,
+    n_iterations=5,
+    tol=1e-4,
+    lambda_h=0.5,
+    alpha=0.5,
+    feature_weights="uniform",
+    R_a_per_dim_scale="1,1,1",
+    sdp_eps=1e-6,
+    lambda_reg=0.0,
+    cost_shift_margin=1e-3,
+    use_bias=True,
+    reward_on="next",
+    state_scaling="max_abs",
+    small_dataset_transitions=4,
+)
+
+
+def files_under(folder):
+    return {p.relative_to(folder) for p in folder.rglob("*") if p.is_file()}
+
+
+@pytest.fixture(scope="module")
+def project(tmp_path_factory):
+    """A scratch project run through acquire ... validate by the stage functions alone."""
+    root = tmp_path_factory.mktemp("project")
+    (root / "dvc.yaml").write_text("stages: {}\n")
+    outputs = {}
+    outputs["acquire"] = run_acquire(**ACQUIRE, root=root, progress=False)
+    outputs["extract"] = run_extract_features(**EXTRACT, root=root, progress=False)
+    outputs["references"] = run_build_references("bundled", "1", 0.25, root=root)
+    outputs["transitions"] = run_build_transitions(5, root=root)
+    outputs["train"] = run_train(**TRAIN, root=root)
+    outputs["validate"] = run_validate(2, 0.02, 1e-6, 3, root=root)
+    return root, outputs
+
+
+def test_stages_write_only_their_declared_outputs(project):
+    root, _ = project
+    top = {p.relative_to(root) for p in root.iterdir()}
+    assert {str(p) for p in top} == {"dvc.yaml", "data"}
+    folders = {p.name for p in (root / "data").iterdir()}
+    assert folders == {"raw", "features", "references", "transitions", "models", "metrics",
+                       "validation"}  # fmt: skip
+    assert {p.name for p in (root / "data" / "models").iterdir()} == {"baseline", "small_dataset"}
+
+
+def test_extract_stage_equals_the_library_on_the_written_raw_data(project):
+    root, out = project
+    raw = read_raw(root / "data" / "raw" / "VP09")
+    cycles = extract_participant(raw, ExtractSettings(), progress=False)
+    pd.testing.assert_frame_equal(out["extract"].cycles, cycles)
+    pd.testing.assert_frame_equal(out["extract"].blocks, block_summary(cycles, raw))
+    pd.testing.assert_frame_equal(pd.read_parquet(root / "data/features/cycles.parquet"), cycles)
+
+
+def test_transitions_link_consecutive_kept_blocks(project):
+    _, out = project
+    t = out["transitions"]
+    kept = set(t.data.block.tolist())
+    assert len(kept) + len(t.excluded) == ACQUIRE["n_blocks"]
+    assert all(b - a == 1 for a, b in t.table[["block_from", "block_to"]].to_numpy())
+
+
+def test_saved_model_and_validation_read_back_identically(project):
+    root, out = project
+    model = OPIModel.load(root / "data" / "models" / "baseline")
+    np.testing.assert_array_equal(model.S, out["train"].model.S)
+    saved = load_validation(root / "data" / "validation" / "baseline.npz")
+    result = out["validate"]
+    assert saved.metrics == json.loads(json.dumps(result.metrics))
+    for name in ("residuals", "sensitivity", "actions", "data_actions"):
+        np.testing.assert_array_equal(getattr(saved, name), getattr(result, name))
+    assert saved.cv == json.loads(json.dumps(result.cv))
+    metrics = json.loads((root / "data" / "metrics" / "baseline.json").read_text())
+    assert metrics["bellman_rmse"] == pytest.approx(result.metrics["bellman_rmse"], abs=1e-10)
+
+
+def test_acquire_validates_a_folder_before_deleting_anything(project, tmp_path):
+    root, _ = project
+    scratch = tmp_path / "proj"
+    shutil.copytree(root / "data" / "raw", scratch / "data" / "raw")
+    before = files_under(scratch / "data" / "raw")
+    bad = tmp_path / "lab" / "P03"
+    shutil.copytree(scratch / "data" / "raw" / "VP09", bad)
+    (bad / "blocks.csv").write_text("block,d_plant\n0,9\n")
+    with pytest.raises(RawDataError):
+        run_acquire(**(ACQUIRE | {"source": str(bad)}), root=scratch, progress=False)
+    assert files_under(scratch / "data" / "raw") == before
+
+
+def test_acquire_refuses_a_source_inside_its_own_output(project, tmp_path):
+    root, _ = project
+    scratch = tmp_path / "proj"
+    shutil.copytree(root / "data" / "raw", scratch / "data" / "raw")
+    source = scratch / "data" / "raw" / "VP09"
+    with pytest.raises(ValueError, match=r"inside .* the stage's own output folder"):
+        run_acquire(**(ACQUIRE | {"source": str(source)}), root=scratch, progress=False)
+    assert (source / "blocks.csv").is_file()
+
+
+def test_project_root_is_where_the_user_runs_not_where_the_library_lives(tmp_path, monkeypatch):
+    monkeypatch.delenv("ELSA_HITL_ROOT", raising=False)
+    (tmp_path / "copy" / "notebooks").mkdir(parents=True)
+    (tmp_path / "copy" / "dvc.yaml").write_text("stages: {}\n")
+    monkeypatch.chdir(tmp_path / "copy" / "notebooks")
+    assert project_root() == (tmp_path / "copy").resolve()
+    monkeypatch.chdir(tmp_path)
+    with pytest.raises(FileNotFoundError, match=r"no dvc\.yaml here or above"):
+        project_root()
+    monkeypatch.setenv("ELSA_HITL_ROOT", str(tmp_path / "copy"))
+    assert project_root() == (tmp_path / "copy").resolve()

@@ -93,7 +93,7 @@ stages:
   build_transitions:
     cmd: mkdir -p book/executed data/transitions && papermill --log-level WARNING notebooks/04_build_transitions.ipynb
       book/executed/04_build_transitions.ipynb -p min_cycles_per_block ${build_transitions.min_cycles_per_block}
-      && python -m elsa_hitl.nbclean book/executed/04_build_transitions.ipynb
+      -p max_share_ratio ${build_transitions.max_share_ratio} && python -m elsa_hitl.nbclean book/executed/04_build_transitions.ipynb
     deps:
     - notebooks/04_build_transitions.ipynb
     - data/features

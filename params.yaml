@@ -35,6 +35,7 @@ build_references:
 
 build_transitions:
   min_cycles_per_block: 5   # blocks with fewer valid cycles are left out of the transitions
+  max_share_ratio: 3.0      # warn when a block's share of the pseudo-transitions exceeds this x the median's
 
 train:                      # the baseline of Table 7.1 (OPI settings of Table 6.2)
   gamma: 0.9

@@ -78,7 +78,7 @@ def project(tmp_path_factory):
     outputs["acquire"] = run_acquire(**ACQUIRE, root=root, progress=False)
     outputs["extract"] = run_extract_features(**EXTRACT, root=root, progress=False)
     outputs["references"] = run_build_references("bundled", "1", 0.25, root=root)
-    outputs["transitions"] = run_build_transitions(5, root=root)
+    outputs["transitions"] = run_build_transitions(5, 3.0, root=root)
     outputs["train"] = run_train(**TRAIN, root=root)
     outputs["validate"] = run_validate(2, 0.02, 1e-6, 3, root=root)
     return root, outputs
@@ -159,3 +159,38 @@ def test_project_root_is_where_the_user_runs_not_where_the_library_lives(tmp_pat
         project_root()
     monkeypatch.setenv("ELSA_HITL_ROOT", str(tmp_path / "copy"))
     assert project_root() == (tmp_path / "copy").resolve()
+
+
+def test_a_single_block_recording_says_why_it_cannot_train(project, tmp_path):
+    root, _ = project
+    scratch = tmp_path / "proj"
+    shutil.copytree(root / "data", scratch / "data")
+    blocks = pd.read_parquet(scratch / "data/features/blocks.parquet")
+    cycles = pd.read_parquet(scratch / "data/features/cycles.parquet")
+    blocks[blocks["block"] == 0].to_parquet(scratch / "data/features/blocks.parquet")
+    cycles[cycles["block"] == 0].to_parquet(scratch / "data/features/cycles.parquet")
+    with pytest.raises(ValueError, match="no real transition to learn from"):
+        run_build_transitions(5, 3.0, root=scratch)
+
+
+def test_left_out_and_dominant_blocks_are_named(project, tmp_path):
+    root, _ = project
+    scratch = tmp_path / "proj"
+    shutil.copytree(root / "data", scratch / "data")
+    cycles = pd.read_parquet(scratch / "data/features/cycles.parquet")
+    # block 2 keeps only 2 valid cycles, block 5 is walked ten times as long
+    two = cycles.index[(cycles["block"] == 2) & cycles["valid"]][2:]
+    cycles.loc[two, "valid"] = False
+    long = pd.concat([cycles[cycles["block"] == 5]] * 9, ignore_index=True)
+    pd.concat([cycles, long], ignore_index=True).to_parquet(
+        scratch / "data/features/cycles.parquet"
+    )
+    with pytest.warns(UserWarning) as caught:
+        result = run_build_transitions(5, 3.0, root=scratch)
+    messages = [str(w.message) for w in caught]
+    assert any("VP09 block 2 left out: 2 valid cycles" in m for m in messages)
+    assert any(
+        m.startswith("VP09 block 5 (") and "of the pseudo-transitions" in m for m in messages
+    )
+    assert result.notes == messages
+    assert 2 not in result.data.block.tolist()

@@ -3,9 +3,11 @@
 
 from __future__ import annotations
 
+import warnings
 from pathlib import Path
 from typing import NamedTuple
 
+import numpy as np
 import pandas as pd
 
 from elsa_hitl.learn.transitions import (
@@ -26,14 +28,22 @@ class TransitionsResult(NamedTuple):
     states: pd.DataFrame
     excluded: pd.DataFrame
     table: pd.DataFrame
+    notes: list[str]
+    """Plain-language warnings: blocks left out, blocks that dominate the pseudo-transitions."""
 
 
-def run_build_transitions(min_cycles_per_block: int, root: Path | None = None) -> TransitionsResult:
+def run_build_transitions(
+    min_cycles_per_block: int, max_share_ratio: float, root: Path | None = None
+) -> TransitionsResult:
     """Stage `build_transitions`: states from valid cycles, blocks with enough of them, real
     transitions (Eq. 7.1's pseudo-transitions are described by their blocks).
 
     Blocks with fewer than min_cycles_per_block valid cycles are left out (and with them the
-    transitions that touch them); the excluded blocks are listed in excluded_blocks.csv.
+    transitions that touch them); the excluded blocks are listed in excluded_blocks.csv and
+    named in a warning. A block that takes part in more than `max_share_ratio` times the
+    median block's share of the pseudo-transitions (a block far longer than the others: the
+    all-to-all pairing of Eq. 7.1 weights a transition by n_k x n_{k+1}) is named in a
+    warning; the weighting is the thesis's and is not changed.
     """
     base = data_root(root)
     cycles = pd.read_parquet(base / "features" / "cycles.parquet")
@@ -46,8 +56,38 @@ def run_build_transitions(min_cycles_per_block: int, root: Path | None = None) -
     states = states[key.isin(enough)].reset_index(drop=True)
     bkey = pd.MultiIndex.from_frame(blocks[["participant", "block"]])
     excluded = blocks.loc[~bkey.isin(enough), ["participant", "block", "n_valid"]]
+    notes = [
+        f"{p} block {b} left out: {counts.get((p, b), 0)} valid cycles (< {min_cycles_per_block})"
+        for p, b in excluded[["participant", "block"]].itertuples(index=False)
+    ]
     data = build_transition_set(states, blocks[bkey.isin(enough)])
+    if len(data.pairs) == 0:
+        raise ValueError(
+            f"{base / 'features' / 'blocks.parquet'}: no real transition to learn from; it needs "
+            f"two consecutive blocks with >= {min_cycles_per_block} valid cycles each "
+            f"(kept blocks: {list(zip(data.participant, data.block.tolist(), strict=True))})"
+        )
+    notes += dominant_blocks(data, max_share_ratio)
+    for note in notes:
+        warnings.warn(note, stacklevel=2)
     out = base / "transitions"
     table = save_transitions(out, states, blocks, data)
     excluded.to_csv(out / "excluded_blocks.csv", index=False, lineterminator="\n")
-    return TransitionsResult(data, states, excluded, table)
+    return TransitionsResult(data, states, excluded, table, notes)
+
+
+def dominant_blocks(data: TransitionSet, max_ratio: float) -> list[str]:
+    """Blocks taking part in more than `max_ratio` x the median block's share of the
+    pseudo-transitions (a block's share: its transitions' n_k n_{k+1} over all of them)."""
+    n = np.array([len(s) for s in data.states], dtype=float)
+    pair_n = n[data.pairs[:, 0]] * n[data.pairs[:, 1]]
+    share = np.zeros(len(n))
+    np.add.at(share, data.pairs[:, 0], pair_n)
+    np.add.at(share, data.pairs[:, 1], pair_n)
+    share /= pair_n.sum()
+    return [
+        f"{data.participant[i]} block {data.block[i]} ({int(n[i])} cycles, median "
+        f"{int(np.median(n))}) takes part in {100 * share[i]:.0f} % of the pseudo-transitions "
+        f"({share[i] / np.median(share):.1f} x the median block's share)"
+        for i in np.flatnonzero(share > max_ratio * np.median(share))
+    ]

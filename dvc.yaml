@@ -143,7 +143,7 @@ stages:
     - data/models/small_dataset
     - book/executed/05_train.ipynb
   validate:
-    cmd: mkdir -p book/executed data/metrics && papermill --log-level WARNING notebooks/06_validate.ipynb
+    cmd: mkdir -p book/executed data/metrics data/validation && papermill --log-level WARNING notebooks/06_validate.ipynb
       book/executed/06_validate.ipynb -p cv_folds ${validate.cv_folds} -p sensitivity_rel ${validate.sensitivity_rel}
       -p saturation_tol ${validate.saturation_tol} -p seed ${validate.seed} && python -m elsa_hitl.nbclean
       book/executed/06_validate.ipynb
@@ -168,6 +168,7 @@ stages:
     - validate
     outs:
     - book/executed/06_validate.ipynb
+    - data/validation
     metrics:
     - data/metrics/baseline.json:
         cache: false

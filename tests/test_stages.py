@@ -2,12 +2,15 @@
 
 from __future__ import annotations
 
+import hashlib
 import json
 import shutil
+from pathlib import Path
 
 import numpy as np
 import pandas as pd
 import pytest
+import yaml
 
 from elsa_hitl.gait.extract import ExtractSettings, block_summary, extract_participant
 from elsa_hitl.learn.opi import OPIModel
@@ -19,6 +22,7 @@ from elsa_hitl.stages.build_transitions import run_build_transitions
 from elsa_hitl.stages.extract_features import run_extract_features
 from elsa_hitl.stages.train import run_train
 from elsa_hitl.stages.validate import load_validation, run_validate
+from tests.conftest import ROOT
 
 ACQUIRE = dict(
     source="virtual",
@@ -69,43 +73,68 @@ def files_under(folder):
     return {p.relative_to(folder) for p in folder.rglob("*") if p.is_file()}
 
 
+def declared_outputs(stage):
+    """The outs, metrics and plots that dvc.yaml declares for a stage."""
+    body = yaml.safe_load((ROOT / "dvc.yaml").read_text())["stages"][stage]
+    entries = body.get("outs", []) + body.get("metrics", []) + body.get("plots", [])
+    return [Path(e if isinstance(e, str) else next(iter(e))) for e in entries]
+
+
+def snapshot(root, outputs):
+    """Content hash of every file of the project outside the given outputs."""
+    out = {}
+    for path in sorted(root.rglob("*")):
+        rel = path.relative_to(root)
+        if path.is_file() and not any(rel.is_relative_to(o) for o in outputs):
+            out[rel] = hashlib.md5(path.read_bytes()).hexdigest()
+    return out
+
+
 @pytest.fixture(scope="module")
 def project(tmp_path_factory):
-    """A scratch project run through acquire ... validate by the stage functions alone."""
+    """A scratch project run through acquire ... validate by the stage functions alone; for
+    each stage, a snapshot of everything outside its declared outputs before and after."""
     root = tmp_path_factory.mktemp("project")
     (root / "dvc.yaml").write_text("stages: {}\n")
-    outputs = {}
-    outputs["acquire"] = run_acquire(**ACQUIRE, root=root, progress=False)
-    outputs["extract"] = run_extract_features(**EXTRACT, root=root, progress=False)
-    outputs["references"] = run_build_references("bundled", "1", 0.25, root=root)
-    outputs["transitions"] = run_build_transitions(5, 3.0, root=root)
-    outputs["train"] = run_train(**TRAIN, root=root)
-    outputs["validate"] = run_validate(2, 0.02, 1e-6, 3, root=root)
+    (root / "data").mkdir()
+    runs = {
+        "acquire": lambda: run_acquire(**ACQUIRE, root=root, progress=False),
+        "extract_features": lambda: run_extract_features(**EXTRACT, root=root, progress=False),
+        "build_references": lambda: run_build_references("bundled", "1", 0.25, root=root),
+        "build_transitions": lambda: run_build_transitions(5, 3.0, root=root),
+        "train": lambda: run_train(**TRAIN, root=root),
+        "validate": lambda: run_validate(2, 0.02, 1e-6, 3, root=root),
+    }
+    outputs, untouched = {}, {}
+    for stage, run in runs.items():
+        declared = declared_outputs(stage)
+        before = snapshot(root, declared)
+        outputs[stage] = run()
+        untouched[stage] = snapshot(root, declared) == before
+    outputs["untouched"] = untouched
     return root, outputs
 
 
-def test_stages_write_only_their_declared_outputs(project):
-    root, _ = project
-    top = {p.relative_to(root) for p in root.iterdir()}
-    assert {str(p) for p in top} == {"dvc.yaml", "data"}
+def test_stages_write_and_delete_only_their_declared_outputs(project):
+    root, out = project
+    assert out["untouched"] == {stage: True for stage in out["untouched"]}
     folders = {p.name for p in (root / "data").iterdir()}
     assert folders == {"raw", "features", "references", "transitions", "models", "metrics",
                        "validation"}  # fmt: skip
-    assert {p.name for p in (root / "data" / "models").iterdir()} == {"baseline", "small_dataset"}
 
 
 def test_extract_stage_equals_the_library_on_the_written_raw_data(project):
     root, out = project
     raw = read_raw(root / "data" / "raw" / "VP09")
     cycles = extract_participant(raw, ExtractSettings(), progress=False)
-    pd.testing.assert_frame_equal(out["extract"].cycles, cycles)
-    pd.testing.assert_frame_equal(out["extract"].blocks, block_summary(cycles, raw))
+    pd.testing.assert_frame_equal(out["extract_features"].cycles, cycles)
+    pd.testing.assert_frame_equal(out["extract_features"].blocks, block_summary(cycles, raw))
     pd.testing.assert_frame_equal(pd.read_parquet(root / "data/features/cycles.parquet"), cycles)
 
 
 def test_transitions_link_consecutive_kept_blocks(project):
     _, out = project
-    t = out["transitions"]
+    t = out["build_transitions"]
     kept = set(t.data.block.tolist())
     assert len(kept) + len(t.excluded) == ACQUIRE["n_blocks"]
     assert all(b - a == 1 for a, b in t.table[["block_from", "block_to"]].to_numpy())

@@ -3,13 +3,24 @@
 from __future__ import annotations
 
 import json
+import math
 from pathlib import Path
 from typing import Any
 
+import pandas as pd
+
 from elsa_hitl.paths import project_root
 
-METRIC_DIGITS = 10
-"""Decimal places of floats written to tracked metric files."""
+METRIC_SIGNIFICANT = 4
+"""Significant digits of floats written to tracked metric files (git, not the DVC cache).
+
+The SDP solver's answers agree to about 1e-7 relative, and between machines (BLAS builds) the
+metrics of one run were seen to differ by up to 5e-6 relative (docs/decisions.md). Four
+significant digits keep the files identical across machines unless a value sits on a
+rounding boundary, and are more than the thesis prints."""
+METRIC_ABSOLUTE = 1e-6
+"""Floats are also rounded to this absolute quantum: values that are zero up to solver noise
+(a residual mean of 1e-5 whose digits are noise) do not carry noise digits."""
 
 
 def data_root(root: Path | None) -> Path:
@@ -17,9 +28,32 @@ def data_root(root: Path | None) -> Path:
     return (project_root() if root is None else Path(root)) / "data"
 
 
-def round_metrics(metrics: dict[str, Any]) -> dict[str, Any]:
-    """Floats rounded to METRIC_DIGITS; everything else unchanged."""
-    return {k: (round(v, METRIC_DIGITS) if isinstance(v, float) else v) for k, v in metrics.items()}
+def round_metric(x: float) -> float:
+    """x to METRIC_SIGNIFICANT significant digits and at most 6 decimals (METRIC_ABSOLUTE)."""
+    if not math.isfinite(x) or x == 0.0:
+        return x
+    digits = METRIC_SIGNIFICANT - 1 - math.floor(math.log10(abs(x)))
+    return float(round(x, min(digits, -round(math.log10(METRIC_ABSOLUTE)))))
+
+
+def round_metrics(metrics: Any) -> Any:
+    """Every float of a (nested) metrics structure rounded by `round_metric`; other values,
+    dict keys and list order unchanged."""
+    if isinstance(metrics, float):
+        return round_metric(metrics)
+    if isinstance(metrics, dict):
+        return {k: round_metrics(v) for k, v in metrics.items()}
+    if isinstance(metrics, list | tuple):
+        return [round_metrics(v) for v in metrics]
+    return metrics
+
+
+def round_frame(table: pd.DataFrame) -> pd.DataFrame:
+    """A table with every float column rounded by `round_metric` (for tracked CSV files)."""
+    out = table.copy()
+    for col in out.columns[[pd.api.types.is_float_dtype(d) for d in out.dtypes]]:
+        out[col] = [round_metric(float(v)) for v in out[col]]
+    return out
 
 
 def write_json(path: Path, payload: Any) -> None:

@@ -15,8 +15,8 @@ from elsa_hitl.learn.transitions import (
 )
 from elsa_hitl.learn.validate import Validation, ValidationSettings, validate
 from elsa_hitl.stages.common import (
-    METRIC_DIGITS,
     data_root,
+    round_frame,
     round_metrics,
     write_json,
 )
@@ -50,17 +50,17 @@ def save_validation(result: Validation, out: Path, name: str) -> None:
     write_json(out / f"{name}.json", round_metrics(result.metrics))
     sens = result.sensitivity
     cdf = pd.DataFrame({"sensitivity": sens, "cdf": np.arange(1, sens.size + 1) / sens.size})
-    cdf.iloc[:: max(1, sens.size // 500)].round(8).to_csv(
+    round_frame(cdf.iloc[:: max(1, sens.size // 500)]).to_csv(
         out / f"{name}_sensitivity_cdf.csv", index=False, lineterminator="\n"
     )
     counts, edges = np.histogram(result.residuals, bins=80)
-    pd.DataFrame({"residual": ((edges[:-1] + edges[1:]) / 2).round(8), "count": counts}).to_csv(
+    histogram = pd.DataFrame({"residual": (edges[:-1] + edges[1:]) / 2, "count": counts})
+    round_frame(histogram).to_csv(
         out / f"{name}_residual_histogram.csv", index=False, lineterminator="\n"
     )
     if result.cv is not None:
-        pd.DataFrame(result.cv).drop(columns=["train_transitions", "val_transitions"]).round(
-            METRIC_DIGITS
-        ).to_csv(out / f"{name}_cv.csv", index=False, lineterminator="\n")
+        folds = pd.DataFrame(result.cv).drop(columns=["train_transitions", "val_transitions"])
+        round_frame(folds).to_csv(out / f"{name}_cv.csv", index=False, lineterminator="\n")
 
 
 def save_validation_arrays(result: Validation, path: Path) -> None:

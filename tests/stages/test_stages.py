@@ -19,6 +19,7 @@ from elsa_hitl.rawdata import RawDataError, read_raw
 from elsa_hitl.stages.acquire import run_acquire
 from elsa_hitl.stages.build_references import run_build_references
 from elsa_hitl.stages.build_transitions import run_build_transitions
+from elsa_hitl.stages.common import round_metric
 from elsa_hitl.stages.extract_features import run_extract_features
 from elsa_hitl.stages.train import run_train
 from elsa_hitl.stages.validate import load_validation, run_validate
@@ -151,7 +152,8 @@ def test_saved_model_and_validation_read_back_identically(project):
         np.testing.assert_array_equal(getattr(saved, name), getattr(result, name))
     assert saved.cv == json.loads(json.dumps(result.cv))
     metrics = json.loads((root / "data" / "metrics" / "baseline.json").read_text())
-    assert metrics["bellman_rmse"] == pytest.approx(result.metrics["bellman_rmse"], abs=1e-10)
+    assert metrics["bellman_rmse"] == pytest.approx(result.metrics["bellman_rmse"], rel=1e-3)
+    assert metrics["bellman_rmse"] == round_metric(result.metrics["bellman_rmse"])
 
 
 def test_acquire_validates_a_folder_before_deleting_anything(project, tmp_path):

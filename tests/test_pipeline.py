@@ -181,3 +181,29 @@ def test_book_in_a_real_browser(project):
     assert any(r.math > 10 for r in reports)  # math pages were typeset
     for name in ("landing", "figure_page"):
         assert (shots / f"{name}.png").stat().st_size > 10_000
+
+
+def _numbers(text):
+    return [float(x) for x in re.findall(r"-?\d+\.?\d*(?:[eE][-+]?\d+)?", text)]
+
+
+def test_tracked_outputs_equal_the_committed_files(project):
+    """A fresh clone's run leaves git's tracked outputs as committed: the baseline's metric
+    files byte for byte (4 significant digits, stages.common.round_metric); the campaign's
+    within 2 % (the lambda_h = 1 fit ends OPTIMAL_INACCURATE and its digits move between
+    machines, docs/decisions.md)."""
+    proj = project[0]
+    tracked = subprocess.run(
+        ["git", "ls-files", "data"], cwd=ROOT, capture_output=True, text=True, check=True
+    ).stdout.split()
+    assert len(tracked) >= 10
+    for name in tracked:
+        if name.endswith(".gitignore"):
+            continue
+        ours, committed = (proj / name).read_text(), (ROOT / name).read_text()
+        if Path(name).name.startswith("baseline"):
+            assert ours == committed, f"{name} differs from the committed file"
+        else:
+            a, b = _numbers(ours), _numbers(committed)
+            assert len(a) == len(b), f"{name}: different shape from the committed file"
+            assert a == pytest.approx(b, rel=2e-2, abs=1e-5), f"{name} moved beyond 2 %"

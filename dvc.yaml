@@ -1,10 +1,10 @@
 stages:
   acquire:
     cmd: mkdir -p book/executed && papermill --log-level WARNING notebooks/01_acquire.ipynb book/executed/01_acquire.ipynb
-      -p source "${acquire.source}" -p participant_id "${acquire.participant_id}" -p seed ${acquire.seed}
+      -p source '${acquire.source}' -p participant_id '${acquire.participant_id}' -p seed ${acquire.seed}
       -p n_blocks ${acquire.n_blocks} -p cycles_per_block ${acquire.cycles_per_block} -p rated_cycles
       ${acquire.rated_cycles} -p mass_kg ${acquire.mass_kg} -p speed_kmh ${acquire.speed_kmh} -p side
-      "${acquire.side}" -p sample_rate_hz ${acquire.sample_rate_hz} -p corruption_scale ${acquire.corruption_scale}
+      '${acquire.side}' -p sample_rate_hz ${acquire.sample_rate_hz} -p corruption_scale ${acquire.corruption_scale}
       -p max_nan_run_s ${acquire.max_nan_run_s} && python -m elsa_hitl.nbclean book/executed/01_acquire.ipynb
     deps:
     - notebooks/01_acquire.ipynb
@@ -63,8 +63,8 @@ stages:
     - book/executed/02_extract_features.ipynb
   build_references:
     cmd: mkdir -p book/executed data/references && papermill --log-level WARNING notebooks/03_build_references.ipynb
-      book/executed/03_build_references.ipynb -p source "${build_references.source}" -p moreira_participants
-      "${build_references.moreira_participants}" -p speed_far_kmh ${build_references.speed_far_kmh} &&
+      book/executed/03_build_references.ipynb -p source '${build_references.source}' -p moreira_participants
+      '${build_references.moreira_participants}' -p speed_far_kmh ${build_references.speed_far_kmh} &&
       python -m elsa_hitl.nbclean book/executed/03_build_references.ipynb
     deps:
     - notebooks/03_build_references.ipynb

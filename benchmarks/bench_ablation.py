@@ -8,7 +8,8 @@ from __future__ import annotations
 import time
 
 from elsa_hitl.campaign.ablation import TABLE_7_1, run_axis
-from elsa_hitl.learn.opi import config_from_params, train
+from elsa_hitl.learn.config import OPIConfig
+from elsa_hitl.learn.opi import train
 from elsa_hitl.learn.transitions import load_transition_set
 from elsa_hitl.learn.validate import ValidationSettings, validate
 from elsa_hitl.paths import data_dir
@@ -16,7 +17,7 @@ from elsa_hitl.paths import data_dir
 
 def main() -> None:
     data = load_transition_set(data_dir() / "transitions")
-    baseline = config_from_params()
+    baseline = OPIConfig()  # the baseline of Table 7.1 (params.yaml mirrors its defaults)
     settings = ValidationSettings(seed=20240601)
     t0 = time.perf_counter()
     model = train(data, baseline)

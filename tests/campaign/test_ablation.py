@@ -13,7 +13,7 @@ from elsa_hitl.campaign.ablation import (
 )
 from elsa_hitl.learn.config import OPIConfig
 from elsa_hitl.learn.opi import fit_normalisers
-from tests.learn.test_opi import random_set
+from tests.learn.synthetic import random_set
 
 
 @pytest.mark.parametrize("reward_on", ["next", "current"])

@@ -107,3 +107,64 @@ class OPIConfig:
                 bounds=ParameterBounds((lo[0], hi[0]), (lo[1], hi[1]), (lo[2], hi[2])),
             )
         return cfg
+
+
+def config_from_params(
+    *,
+    gamma: float,
+    n_iterations: int,
+    tol: float,
+    lambda_h: float,
+    alpha: float,
+    feature_weights: str,
+    R_a_per_dim_scale: str,
+    sdp_eps: float,
+    lambda_reg: float,
+    cost_shift_margin: float,
+    use_bias: bool | str,
+    reward_on: str,
+    state_scaling: str,
+) -> OPIConfig:
+    """OPIConfig from the flat `train` section of params.yaml (every field required: the
+    defaults live in OPIConfig, and params.yaml mirrors them).
+
+    feature_weights: "uniform" or six comma-separated weights w_1..w_6 (Eq. 5.7);
+    R_a_per_dim_scale: three comma-separated scales on (d_plant, theta_trig, tau_lim);
+    use_bias: a bool or DVC's command-line rendering "true" / "false".
+    Raises ValueError naming the field when a list has the wrong length or a choice is unknown.
+    """
+    if isinstance(use_bias, str):  # DVC renders booleans as "true"/"false" on the command line
+        use_bias = use_bias.strip().lower() in ("true", "1", "yes")
+    weights = (
+        (1.0,) * 6
+        if feature_weights == "uniform"
+        else tuple(float(x) for x in feature_weights.split(","))
+    )
+    scales = tuple(float(x) for x in str(R_a_per_dim_scale).split(","))
+    if len(weights) != 6:
+        raise ValueError(
+            f"train.feature_weights needs 6 values (or 'uniform'), got {feature_weights!r}"
+        )
+    if len(scales) != 3:
+        raise ValueError(f"train.R_a_per_dim_scale needs 3 values, got {R_a_per_dim_scale!r}")
+    if reward_on not in ("next", "current"):
+        raise ValueError(f"train.reward_on must be 'next' or 'current', got {reward_on!r}")
+    if state_scaling not in ("max_abs", "minmax"):
+        raise ValueError(
+            f"train.state_scaling must be 'max_abs' or 'minmax', got {state_scaling!r}"
+        )
+    return OPIConfig(
+        gamma=gamma,
+        n_iterations=n_iterations,
+        tol=tol,
+        lambda_h=lambda_h,
+        alpha=alpha,
+        feature_weights=weights,
+        R_a_per_dim_scale=scales,
+        sdp_eps=sdp_eps,
+        lambda_reg=lambda_reg,
+        cost_shift_margin=cost_shift_margin,
+        use_bias=use_bias,
+        reward_on=reward_on,  # type: ignore[arg-type]
+        state_scaling=state_scaling,  # type: ignore[arg-type]
+    )

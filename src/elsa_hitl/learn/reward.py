@@ -1,4 +1,11 @@
-"""Reward (Eqs. 5.6-5.8), human-feedback normalisation (Section 6.3), cost shift (Eqs. 5.9-5.10)."""
+"""Reward (Eqs. 5.6-5.8), human-feedback normalisation (Section 6.3), cost (Eqs. 5.9-5.10).
+
+The reward of a pseudo-transition (i in block k, j in block k+1, Eq. 7.1) is the hybrid
+(Eq. 5.6) of the prosthesis reward (Eq. 5.7: a state part and an action part) and the human
+reward (Eq. 5.8, z-scored ratings); the cost is U_ij = c_shift - r_ij (Eq. 5.9) with the
+shift of Eq. 5.10 keeping every U_ij > 0. `elsa_hitl.learn.opi.costs` splits r_ij into its
+block and state parts with these functions, so the all-to-all costs are never materialised.
+"""
 
 from __future__ import annotations
 
@@ -55,3 +62,17 @@ def cost_shift(max_reward: float, margin: float) -> float:
     if margin <= 0:
         raise ValueError(f"cost_shift_margin must be > 0, got {margin}")
     return float(max_reward) + float(margin)
+
+
+def pair_cost(
+    c_shift: float, r_block: float, r_current: FloatArray, r_next: FloatArray
+) -> FloatArray:
+    """U_ij = c_shift - r_ij (Eq. 5.9) for every pair of one block pair, shape (n_k, n_j).
+
+    r_ij = r_block + r_current_i + r_next_j: the reward split into the part shared by the
+    whole block pair (action and human terms) and the state parts of the current (n_k,) and
+    next (n_j,) states. Evaluated as ((c_shift - r_block) - r_current_i) - r_next_j."""
+    return np.asarray(
+        c_shift - r_block - np.asarray(r_current)[:, None] - np.asarray(r_next)[None, :],
+        dtype=float,
+    )

@@ -1,0 +1,281 @@
+"""Policy evaluation: the least-squares Bellman fit of S (Eqs. 2.7, 5.13-5.14, 6.2).
+
+For every pseudo-transition (i in block k, j in block k+1; Eq. 7.1) of real transition t with
+action a_k, the Bellman residual of the current policy pi is
+
+    e_ij = Q(s_i, a_k) - gamma Q(s_j, pi(s_j)) - U_ij                          (Eq. 6.4)
+         = x_i . theta + rho_i - (gamma y_j . theta + q_j),
+
+with x_i = features of mu(s_i, a_k), y_j = features of mu(s_j, pi(s_j)) (see quadratic.py)
+and -U_ij = rho_i - q_j (see costs.py). Evaluation solves
+
+    min_theta  sum_ij e_ij^2 + lambda_reg ||S||_F^2   s.t.   S_aa >= sdp_eps I   (Eq. 5.14).
+
+Two ways to the same sum, in this order in the module:
+1. materialised (the reference form, for tests, histograms and the benchmark): one row per
+   pair, `residual_rows` / `bellman_residuals`;
+2. the Gram route the fit uses (design decision 4): e_ij is linear in the 55 entries theta of
+   S, so the sum over the n_k n_{k+1} pairs of a block pair follows exactly from per-block sums
+   of x, x x^T, y, y y^T and their products with rho and q; the solver sees a 55 x 55 Gram
+   matrix and a vector, whatever the number of pairs. Tests check it against route 1.
+The SDP is solved by cvxpy (CLARABEL, then SCS), parametrised so it is canonicalised once.
+"""
+
+from __future__ import annotations
+
+import functools
+import warnings
+from dataclasses import dataclass
+from typing import Any
+
+import cvxpy as cp
+import numpy as np
+from numpy.typing import NDArray
+
+from elsa_hitl.learn.config import OPIConfig
+from elsa_hitl.learn.opi.costs import CostModel
+from elsa_hitl.learn.opi.quadratic import (
+    build_mu,
+    features_of,
+    lift_matrix,
+    matrix_to_theta,
+    mu_layout,
+    svec_weights,
+    theta_to_matrix,
+)
+from elsa_hitl.learn.opi.scaling import Normalisers
+from elsa_hitl.learn.transitions import TransitionSet
+
+FloatArray = NDArray[np.float64]
+
+
+SOLVER_OPTIONS: dict[str, dict[str, Any]] = {
+    "CLARABEL": {"tol_gap_abs": 1e-10, "tol_gap_rel": 1e-10, "tol_feas": 1e-10},
+    "SCS": {"eps_abs": 1e-9, "eps_rel": 1e-9, "max_iters": 200_000},
+}
+"""Accuracy settings per solver (SCS is first-order: its defaults are too loose here)."""
+
+
+class SolverError(RuntimeError):
+    """Every configured solver failed on a policy-evaluation problem."""
+
+
+def current_features(s_tilde: FloatArray, a_tilde: FloatArray, config: OPIConfig) -> FloatArray:
+    """x_i for the states of one block (n_k, 6), all with that block's action a_k (3,);
+    shape (n_k, 55)."""
+    return features_of(build_mu(s_tilde, np.repeat(a_tilde[None, :], len(s_tilde), 0), config))
+
+
+# --------------------------------------------------------------------------- 1. materialised
+
+
+def residual_rows(
+    data: TransitionSet,
+    norm: Normalisers,
+    costs: CostModel,
+    next_actions: list[FloatArray],
+    config: OPIConfig,
+) -> tuple[FloatArray, FloatArray]:
+    """Materialised design: rows r_ij = x_i - gamma y_j and offsets o_ij = rho_i - q_j with
+    e_ij = r_ij . theta + o_ij, shapes (N_pairs, 55) and (N_pairs,).
+
+    next_actions[b] holds pi(s_j) (normalised) for the states of block b, shape (n_b, 3).
+    For tests and the benchmark only: the fit never needs it."""
+    rows, offs = [], []
+    a_t = norm.actions(data.actions)
+    for t, (k, j) in enumerate(data.pairs):
+        x = current_features(norm.states(data.states[k]), a_t[t], config)
+        y = features_of(build_mu(norm.states(data.states[j]), next_actions[j], config))
+        rows.append((x[:, None, :] - config.gamma * y[None, :, :]).reshape(-1, x.shape[1]))
+        offs.append((costs.rho(t, k)[:, None] - costs.q(j)[None, :]).ravel())
+    return np.vstack(rows), np.concatenate(offs)
+
+
+def bellman_residuals(
+    S: FloatArray,
+    data: TransitionSet,
+    norm: Normalisers,
+    costs: CostModel,
+    next_actions: list[FloatArray],
+    config: OPIConfig,
+) -> FloatArray:
+    """e_ij (Eq. 6.4) for every pseudo-transition, in the order of `residual_rows`,
+    shape (N_pairs,) (materialised values, for histograms and the RMSE)."""
+    theta = matrix_to_theta(S)
+    out = []
+    a_t = norm.actions(data.actions)
+    for t, (k, j) in enumerate(data.pairs):
+        qa = current_features(norm.states(data.states[k]), a_t[t], config) @ theta
+        mu_next = build_mu(norm.states(data.states[j]), next_actions[j], config)
+        qb = features_of(mu_next) @ theta
+        rho = costs.rho(t, k)
+        out.append(((qa + rho)[:, None] - (config.gamma * qb - costs.h_next[j])[None, :]).ravel())
+    return np.concatenate(out)
+
+
+# --------------------------------------------------------------------------- 2. Gram route
+
+
+@dataclass(frozen=True)
+class Gram:
+    """sum_ij e_ij^2 = theta^T G theta + 2 lin^T theta + c, over every pseudo-transition."""
+
+    G: FloatArray
+    """(55, 55) symmetric PSD."""
+    lin: FloatArray
+    """(55,)."""
+    c: float
+    n_pairs: int
+    """Number of pseudo-transitions summed."""
+
+
+@dataclass(frozen=True)
+class CurrentSums:
+    """Per real transition t (current block k): the policy-independent sums over i of
+    x_i x_i^T (55, 55), x_i (55,), x_i rho_i (55,), rho_i, rho_i^2, and n_k."""
+
+    xx: list[FloatArray]
+    xsum: list[FloatArray]
+    xrho: list[FloatArray]
+    rho_sum: list[float]
+    rho_sq: list[float]
+    n: list[int]
+
+
+def current_sums(
+    data: TransitionSet, norm: Normalisers, costs: CostModel, config: OPIConfig
+) -> CurrentSums:
+    """The current-block half of the Gram sums; computed once per training run."""
+    out: CurrentSums = CurrentSums([], [], [], [], [], [])
+    a_t = norm.actions(data.actions)
+    for t, (k, _) in enumerate(data.pairs):
+        sk = norm.states(data.states[k])
+        x = current_features(sk, a_t[t], config)
+        rho = costs.rho(t, k)
+        out.xx.append(x.T @ x)
+        out.xsum.append(x.sum(axis=0))
+        out.xrho.append(x.T @ rho)
+        out.rho_sum.append(float(rho.sum()))
+        out.rho_sq.append(float(rho @ rho))
+        out.n.append(len(sk))
+    return out
+
+
+def gram(
+    data: TransitionSet,
+    norm: Normalisers,
+    costs: CostModel,
+    next_actions: list[FloatArray],
+    config: OPIConfig,
+    current: CurrentSums | None = None,
+) -> Gram:
+    """The exact sum of squared Bellman residuals over all pairs from per-block sums.
+
+    For one block pair, with n_i, n_j states, sum_ij (x_i.th + rho_i - gamma y_j.th - q_j)^2
+    expands into n_j sum x x^T + n_i gamma^2 sum y y^T - gamma (sum x)(sum y)^T - transpose
+    (quadratic), n_j sum x rho + n_i gamma sum y q - sum x sum q - gamma sum y sum rho (linear)
+    and n_j sum rho^2 + n_i sum q^2 - 2 sum rho sum q (constant); kept as one function so the
+    three lines read as that expansion.
+
+    next_actions[b] holds pi(s_j) (normalised) for the states of block b, shape (n_b, 3);
+    `current` (from current_sums) saves recomputing the policy-independent half.
+    """
+    cur = current or current_sums(data, norm, costs, config)
+    n = config.n_mu
+    p = n * (n + 1) // 2
+    G = np.zeros((p, p))
+    lvec = np.zeros(p)
+    c = 0.0
+    pairs = 0
+    gamma = config.gamma
+    y_cache: dict[int, tuple[FloatArray, FloatArray, FloatArray, float, float]] = {}
+    for t, (_, j) in enumerate(data.pairs):
+        if j not in y_cache:
+            y = features_of(build_mu(norm.states(data.states[j]), next_actions[j], config))
+            q = costs.q(j)
+            y_cache[j] = (y.T @ y, y.sum(axis=0), y.T @ q, float(q.sum()), float(q @ q))
+        yy, ysum, yq, qsum, qq = y_cache[j]
+        ni, nj = cur.n[t], len(data.states[j])
+        xsum, rsum = cur.xsum[t], cur.rho_sum[t]
+        cross = np.outer(xsum, ysum)
+        G += nj * cur.xx[t] + ni * gamma**2 * yy - gamma * (cross + cross.T)
+        lvec += nj * cur.xrho[t] + ni * gamma * yq - xsum * qsum - gamma * ysum * rsum
+        c += nj * cur.rho_sq[t] + ni * qq - 2.0 * rsum * qsum
+        pairs += ni * nj
+    return Gram(G, lvec, c, pairs)
+
+
+# --------------------------------------------------------------------------- the SDP
+
+
+@dataclass(frozen=True)
+class _EvaluationProblem:
+    """The policy-evaluation SDP with its data as cvxpy Parameters (DPP), so cvxpy
+    canonicalises it once and later solves only substitute the new data."""
+
+    problem: cp.Problem
+    theta: cp.Variable
+    root: cp.Parameter
+    """R with R^T R = P (the scaled, regularised Gram matrix), shape (p, p)."""
+    lin: cp.Parameter
+    """The scaled linear term, shape (p,)."""
+
+
+@functools.lru_cache(maxsize=16)
+def _evaluation_problem(n: int, actions: tuple[int, int], sdp_eps: float) -> _EvaluationProblem:
+    p = n * (n + 1) // 2
+    theta = cp.Variable(p)
+    root = cp.Parameter((p, p))
+    lin = cp.Parameter(p)
+    S = cp.reshape(lift_matrix(n) @ theta, (n, n), order="C")  # type: ignore[attr-defined]
+    a0, a1 = actions
+    Saa = S[a0:a1, a0:a1]
+    constraints = [(Saa + Saa.T) / 2 - sdp_eps * np.eye(a1 - a0) >> 0]
+    objective = cp.Minimize(cp.sum_squares(root @ theta) + 2 * lin @ theta)  # type: ignore[attr-defined]
+    return _EvaluationProblem(cp.Problem(objective, constraints), theta, root, lin)
+
+
+def gram_root(P: FloatArray) -> FloatArray:
+    """R (p, p) with R^T R = P for a symmetric PSD P, from its eigendecomposition (a Gram
+    matrix can be singular, where Cholesky fails; round-off negatives are set to 0)."""
+    w, V = np.linalg.eigh(P)
+    return np.asarray(np.sqrt(np.clip(w, 0.0, None))[:, None] * V.T, dtype=float)
+
+
+def solve_evaluation(
+    G: FloatArray,
+    lvec: FloatArray,
+    n_pairs: int,
+    config: OPIConfig,
+    solvers: tuple[str, ...] | None = None,
+) -> tuple[FloatArray, str]:
+    """min theta^T G theta + 2 l^T theta + lambda_reg ||S||_F^2  s.t.  S_aa >= sdp_eps I.
+
+    Everything is divided by n_pairs for conditioning (the minimiser is unchanged); the
+    quadratic term is passed as ||R theta||^2 with R^T R = P so that the problem is
+    parametrised (DPP) and reused across OPI iterations. Returns S and the name of the solver
+    that succeeded, suffixed " (inaccurate)" when it reached only its reduced accuracy
+    (cvxpy's OPTIMAL_INACCURATE, accepted); raises SolverError when all fail.
+    """
+    n = config.n_mu
+    scale = 1.0 / max(n_pairs, 1)
+    P = (G + config.lambda_reg * np.diag(svec_weights(n))) * scale
+    _, _, aa = mu_layout(config)
+    ev = _evaluation_problem(n, (int(aa.start), int(aa.stop)), float(config.sdp_eps))
+    ev.root.value = gram_root((P + P.T) / 2.0)
+    ev.lin.value = lvec * scale
+    errors = []
+    for name in solvers or config.solvers:
+        try:
+            with warnings.catch_warnings():  # reported through the returned name instead
+                warnings.filterwarnings("ignore", message="Solution may be inaccurate")
+                ev.problem.solve(solver=name, **SOLVER_OPTIONS.get(name, {}))  # type: ignore[no-untyped-call]
+        except (cp.error.SolverError, ValueError) as exc:
+            errors.append(f"{name}: {exc}")
+            continue
+        status, value = ev.problem.status, ev.theta.value
+        if status in (cp.OPTIMAL, cp.OPTIMAL_INACCURATE) and value is not None:
+            label = name if status == cp.OPTIMAL else f"{name} (inaccurate)"
+            return theta_to_matrix(np.asarray(value, float), n), label
+        errors.append(f"{name}: status {status}")
+    raise SolverError("policy evaluation failed with every solver: " + "; ".join(errors))

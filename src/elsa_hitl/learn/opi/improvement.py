@@ -1,0 +1,108 @@
+"""Policy improvement: the exact greedy step over the admissible box (Eqs. 5.4, 5.15).
+
+pi(s) = argmin_a Q(s, a) = argmin_a  a^T S_aa a + 2 a^T (S_as s + S_a1)  over the state's own
+box lo <= a <= hi, lo = p_min - p, hi = p_max - p for the block parameters p (Eq. 5.4), in
+normalised units. The problem is a convex 3-D QP (S_aa > 0 by Eq. 5.14), solved exactly for
+all states at once by enumerating the 27 faces of the box (design decision 5).
+"""
+
+from __future__ import annotations
+
+import itertools
+
+import numpy as np
+from numpy.typing import NDArray
+
+from elsa_hitl.learn.config import OPIConfig
+from elsa_hitl.learn.opi.quadratic import mu_layout
+from elsa_hitl.learn.opi.scaling import Normalisers
+from elsa_hitl.learn.transitions import TransitionSet
+
+FloatArray = NDArray[np.float64]
+
+_FACES = np.array(list(itertools.product((0, 1, 2), repeat=3)))
+"""The 27 faces of a 3-D box: per coordinate 0 free, 1 at the lower, 2 at the upper bound."""
+
+
+def _face_maps(Saa: FloatArray) -> FloatArray:
+    """Per face f, M_f (d, d) = -E_F S_FF^-1 E_F^T for its free coordinates F, so that the
+    face's stationary point is a = a_fix + M_f (lin + S_aa a_fix); shape (27, d, d)."""
+    d = Saa.shape[0]
+    maps = np.zeros((len(_FACES), d, d))
+    for f, code in enumerate(_FACES):
+        free = np.flatnonzero(code == 0)
+        if free.size:
+            maps[f][np.ix_(free, free)] = -np.linalg.inv(Saa[np.ix_(free, free)])
+    return maps
+
+
+def greedy_actions(
+    S: FloatArray,
+    s_tilde: FloatArray,
+    lo: FloatArray,
+    hi: FloatArray,
+    config: OPIConfig,
+    chunk: int = 20_000,
+) -> FloatArray:
+    """Exact minimiser of Q(s, .) over the box [lo, hi] for every state (Eq. 5.15).
+
+    s_tilde (m, 6), lo/hi (m, 3) in normalised action units -> (m, 3). Enumerates the 27
+    faces of the box (each coordinate free, at its lower or at its upper bound); on each
+    face the free coordinates solve the restricted stationarity equations; the best feasible
+    candidate is the global minimum of this convex problem (S_aa > 0). States are processed
+    `chunk` at a time, all faces at once.
+    """
+    bias, ss, aa = mu_layout(config)
+    Saa = S[aa, aa]
+    if config.n_actions != _FACES.shape[1]:
+        raise ValueError(f"greedy_actions handles 3 actions, not {config.n_actions}")
+    maps = _face_maps(Saa)
+    code = _FACES[:, None, :]
+    out = np.empty((s_tilde.shape[0], config.n_actions))
+    for start in range(0, s_tilde.shape[0], chunk):
+        part = slice(start, start + chunk)
+        lin = s_tilde[part] @ S[aa, ss].T  # S_as s + S_a1, (m, 3)
+        if bias is not None:
+            lin = lin + S[aa, bias][None, :]
+        low, high = lo[part], hi[part]
+        a_fix = np.where(code == 1, low[None], np.where(code == 2, high[None], 0.0))
+        a = a_fix + (lin[None] + a_fix @ Saa) @ maps.transpose(0, 2, 1)
+        tol = 1e-12 * (1.0 + np.abs(low) + np.abs(high))
+        inside = (a >= low - tol) & (a <= high + tol)
+        term = (a @ Saa + 2.0 * lin[None]) * a  # summed over the last axis: Q minus const
+        val = np.where(
+            inside[..., 0] & inside[..., 1] & inside[..., 2],
+            term[..., 0] + term[..., 1] + term[..., 2],
+            np.inf,
+        )
+        best = np.argmin(val, axis=0)  # the all-free face first: ties keep the interior point
+        out[part] = a[best, np.arange(lin.shape[0])]
+    return np.clip(out, lo, hi)
+
+
+def action_box(
+    params: FloatArray, norm: Normalisers, config: OPIConfig
+) -> tuple[FloatArray, FloatArray]:
+    """Normalised admissible box (Eq. 5.4) for parameters (m, 3): (lo, hi), each (m, 3)."""
+    lo, hi = config.bounds.action_box(params)
+    return norm.actions(lo), norm.actions(hi)
+
+
+def state_boxes(
+    data: TransitionSet, norm: Normalisers, config: OPIConfig
+) -> tuple[FloatArray, FloatArray, FloatArray]:
+    """Every state of every block, normalised (n_states, 6), with its own block's box
+    (Eq. 5.4): (s_tilde, lo, hi)."""
+    sizes = [len(s) for s in data.states]
+    lo, hi = action_box(np.repeat(data.params, sizes, axis=0), norm, config)
+    return norm.states(np.vstack(data.states)), lo, hi
+
+
+def all_greedy(
+    S: FloatArray, data: TransitionSet, norm: Normalisers, config: OPIConfig
+) -> list[FloatArray]:
+    """pi(s) for every state of every block, each in its own block's box (one batched QP);
+    per block b an array (n_b, 3), normalised units."""
+    s_tilde, lo, hi = state_boxes(data, norm, config)
+    acts = greedy_actions(S, s_tilde, lo, hi, config)
+    return np.split(acts, np.cumsum([len(s) for s in data.states])[:-1])

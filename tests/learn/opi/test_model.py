@@ -1,0 +1,55 @@
+"""The trained model: save / load, Q, and the Appendix E identity."""
+
+import numpy as np
+import pytest
+
+from elsa_hitl.learn.config import OPIConfig
+from elsa_hitl.learn.opi import (
+    OPIModel,
+    appendix_e_identity,
+    cost_model,
+    matrix_to_theta,
+    theta_to_matrix,
+    train,
+)
+from tests.learn.synthetic import random_set
+
+
+def test_trained_model_saves_and_loads_to_the_same_policy(tmp_path):
+    rng = np.random.default_rng(4)
+    data = random_set(rng, n_blocks=8)
+    model = train(data, OPIConfig(n_iterations=6))
+    model.save(tmp_path / "m")
+    again = OPIModel.load(tmp_path / "m")
+    s = rng.normal(size=(30, 6)) * 5
+    p = np.tile([0.2, 7.0, 30.0], (30, 1))
+    assert np.array_equal(model.policy(s, p), again.policy(s, p))
+    assert again.history.delta == model.history.delta and again.config == model.config
+    assert np.array_equal(matrix_to_theta(again.S), matrix_to_theta(model.S))
+    assert np.array_equal(theta_to_matrix(matrix_to_theta(model.S), 10), model.S)
+    assert (tmp_path / "m" / "model.json").read_text() == (
+        model.save(tmp_path / "n") or (tmp_path / "n" / "model.json").read_text()
+    )
+
+
+def test_q_takes_physical_units():
+    data = random_set(np.random.default_rng(16), n_blocks=8)
+    model = train(data, OPIConfig(n_iterations=3))
+    s, a = data.states[0][:2], data.actions[:1].repeat(2, axis=0)
+    norm = model.normalisers
+    mu = np.hstack([np.ones((2, 1)), norm.states(s), norm.actions(a)])
+    assert np.allclose(model.q(s, a), np.einsum("ni,ij,nj->n", mu, model.S, mu), rtol=1e-13)
+
+
+def test_appendix_e_identity_is_consistent():
+    data = random_set(np.random.default_rng(17), n_blocks=8)
+    model = train(data, OPIConfig(n_iterations=5))
+    e = appendix_e_identity(model, data)
+    costs = cost_model(data, model.normalisers, model.config)
+    all_u = np.concatenate(
+        [costs.pair_costs(t, k, j).ravel() for t, (k, j) in enumerate(data.pairs)]
+    )
+    assert e["mean_cost"] == pytest.approx(all_u.mean(), rel=1e-12)
+    assert e["horizon_value"] == pytest.approx(all_u.mean() / 0.1, rel=1e-12)
+    assert e["S11"] == model.S[0, 0]
+    assert e["predicted_S11"] == pytest.approx(e["horizon_value"] - e["mean_quadratic_terms"])

@@ -103,7 +103,14 @@ stages:
     - src/elsa_hitl/figures/style.py
     - src/elsa_hitl/gait/features.py
     - src/elsa_hitl/learn/config.py
-    - src/elsa_hitl/learn/opi.py
+    - src/elsa_hitl/learn/opi/__init__.py
+    - src/elsa_hitl/learn/opi/costs.py
+    - src/elsa_hitl/learn/opi/evaluation.py
+    - src/elsa_hitl/learn/opi/improvement.py
+    - src/elsa_hitl/learn/opi/loop.py
+    - src/elsa_hitl/learn/opi/model.py
+    - src/elsa_hitl/learn/opi/quadratic.py
+    - src/elsa_hitl/learn/opi/scaling.py
     - src/elsa_hitl/learn/reward.py
     - src/elsa_hitl/learn/transitions.py
     - src/elsa_hitl/paths.py
@@ -130,7 +137,14 @@ stages:
     - src/elsa_hitl/figures/style.py
     - src/elsa_hitl/gait/features.py
     - src/elsa_hitl/learn/config.py
-    - src/elsa_hitl/learn/opi.py
+    - src/elsa_hitl/learn/opi/__init__.py
+    - src/elsa_hitl/learn/opi/costs.py
+    - src/elsa_hitl/learn/opi/evaluation.py
+    - src/elsa_hitl/learn/opi/improvement.py
+    - src/elsa_hitl/learn/opi/loop.py
+    - src/elsa_hitl/learn/opi/model.py
+    - src/elsa_hitl/learn/opi/quadratic.py
+    - src/elsa_hitl/learn/opi/scaling.py
     - src/elsa_hitl/learn/reward.py
     - src/elsa_hitl/learn/transitions.py
     - src/elsa_hitl/paths.py
@@ -157,10 +171,23 @@ stages:
     - src/elsa_hitl/figures/style.py
     - src/elsa_hitl/gait/features.py
     - src/elsa_hitl/learn/config.py
-    - src/elsa_hitl/learn/opi.py
+    - src/elsa_hitl/learn/opi/__init__.py
+    - src/elsa_hitl/learn/opi/costs.py
+    - src/elsa_hitl/learn/opi/evaluation.py
+    - src/elsa_hitl/learn/opi/improvement.py
+    - src/elsa_hitl/learn/opi/loop.py
+    - src/elsa_hitl/learn/opi/model.py
+    - src/elsa_hitl/learn/opi/quadratic.py
+    - src/elsa_hitl/learn/opi/scaling.py
     - src/elsa_hitl/learn/reward.py
     - src/elsa_hitl/learn/transitions.py
-    - src/elsa_hitl/learn/validate.py
+    - src/elsa_hitl/learn/validate/__init__.py
+    - src/elsa_hitl/learn/validate/actions.py
+    - src/elsa_hitl/learn/validate/bellman.py
+    - src/elsa_hitl/learn/validate/crossval.py
+    - src/elsa_hitl/learn/validate/improvement.py
+    - src/elsa_hitl/learn/validate/sensitivity.py
+    - src/elsa_hitl/learn/validate/settings.py
     - src/elsa_hitl/paths.py
     - src/elsa_hitl/stages/common.py
     - src/elsa_hitl/stages/validate.py
@@ -206,10 +233,23 @@ stages:
       - src/elsa_hitl/figures/style.py
       - src/elsa_hitl/gait/features.py
       - src/elsa_hitl/learn/config.py
-      - src/elsa_hitl/learn/opi.py
+      - src/elsa_hitl/learn/opi/__init__.py
+      - src/elsa_hitl/learn/opi/costs.py
+      - src/elsa_hitl/learn/opi/evaluation.py
+      - src/elsa_hitl/learn/opi/improvement.py
+      - src/elsa_hitl/learn/opi/loop.py
+      - src/elsa_hitl/learn/opi/model.py
+      - src/elsa_hitl/learn/opi/quadratic.py
+      - src/elsa_hitl/learn/opi/scaling.py
       - src/elsa_hitl/learn/reward.py
       - src/elsa_hitl/learn/transitions.py
-      - src/elsa_hitl/learn/validate.py
+      - src/elsa_hitl/learn/validate/__init__.py
+      - src/elsa_hitl/learn/validate/actions.py
+      - src/elsa_hitl/learn/validate/bellman.py
+      - src/elsa_hitl/learn/validate/crossval.py
+      - src/elsa_hitl/learn/validate/improvement.py
+      - src/elsa_hitl/learn/validate/sensitivity.py
+      - src/elsa_hitl/learn/validate/settings.py
       - src/elsa_hitl/paths.py
       params:
       - ablations.${key}
@@ -248,10 +288,23 @@ stages:
     - src/elsa_hitl/figures/style.py
     - src/elsa_hitl/gait/features.py
     - src/elsa_hitl/learn/config.py
-    - src/elsa_hitl/learn/opi.py
+    - src/elsa_hitl/learn/opi/__init__.py
+    - src/elsa_hitl/learn/opi/costs.py
+    - src/elsa_hitl/learn/opi/evaluation.py
+    - src/elsa_hitl/learn/opi/improvement.py
+    - src/elsa_hitl/learn/opi/loop.py
+    - src/elsa_hitl/learn/opi/model.py
+    - src/elsa_hitl/learn/opi/quadratic.py
+    - src/elsa_hitl/learn/opi/scaling.py
     - src/elsa_hitl/learn/reward.py
     - src/elsa_hitl/learn/transitions.py
-    - src/elsa_hitl/learn/validate.py
+    - src/elsa_hitl/learn/validate/__init__.py
+    - src/elsa_hitl/learn/validate/actions.py
+    - src/elsa_hitl/learn/validate/bellman.py
+    - src/elsa_hitl/learn/validate/crossval.py
+    - src/elsa_hitl/learn/validate/improvement.py
+    - src/elsa_hitl/learn/validate/sensitivity.py
+    - src/elsa_hitl/learn/validate/settings.py
     - src/elsa_hitl/paths.py
     params:
     - retain
@@ -296,10 +349,23 @@ stages:
     - src/elsa_hitl/device.py
     - src/elsa_hitl/gait/features.py
     - src/elsa_hitl/learn/config.py
-    - src/elsa_hitl/learn/opi.py
+    - src/elsa_hitl/learn/opi/__init__.py
+    - src/elsa_hitl/learn/opi/costs.py
+    - src/elsa_hitl/learn/opi/evaluation.py
+    - src/elsa_hitl/learn/opi/improvement.py
+    - src/elsa_hitl/learn/opi/loop.py
+    - src/elsa_hitl/learn/opi/model.py
+    - src/elsa_hitl/learn/opi/quadratic.py
+    - src/elsa_hitl/learn/opi/scaling.py
     - src/elsa_hitl/learn/reward.py
     - src/elsa_hitl/learn/transitions.py
-    - src/elsa_hitl/learn/validate.py
+    - src/elsa_hitl/learn/validate/__init__.py
+    - src/elsa_hitl/learn/validate/actions.py
+    - src/elsa_hitl/learn/validate/bellman.py
+    - src/elsa_hitl/learn/validate/crossval.py
+    - src/elsa_hitl/learn/validate/improvement.py
+    - src/elsa_hitl/learn/validate/sensitivity.py
+    - src/elsa_hitl/learn/validate/settings.py
     - src/elsa_hitl/paths.py
     params:
     - report

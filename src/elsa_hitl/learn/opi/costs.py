@@ -14,6 +14,7 @@ part sits on the current state i instead.
 
 from __future__ import annotations
 
+import warnings
 from dataclasses import dataclass
 
 import numpy as np
@@ -70,13 +71,8 @@ def cost_model(
     lam = config.lambda_h
     r_action = -action_penalty(norm.actions(data.actions), config.action_cost)  # (T,) Eq. 5.7
     outcome = data.pairs[:, 1] if config.reward_on == "next" else data.pairs[:, 0]
-    r_human = human_reward(data.comfort_z, data.assistance_z, config.alpha)[outcome]  # Eq. 5.8
-    if np.isnan(r_human).any() and lam > 0:
-        bad = np.flatnonzero(np.isnan(r_human))
-        raise ValueError(
-            f"real transitions {bad.tolist()} have an unrated outcome block; drop them first"
-        )
-    g = hybrid_reward(r_action, np.nan_to_num(r_human), lam)  # Eq. 5.6, block part
+    r_human = human_reward(*imputed_ratings(data, outcome, lam), config.alpha)  # Eq. 5.8
+    g = hybrid_reward(r_action, r_human, lam)  # Eq. 5.6, block part
     w = config.feature_weights
     # Eq. 5.6, state part (no human term); per block: one matrix product over all blocks would
     # round differently in the last bit (BLAS blocking), and the SDP amplifies that
@@ -88,6 +84,35 @@ def cost_model(
     best = float(np.max(g + best_cur + best_nxt))  # max_ij r_ij over the pseudo-transitions
     shift = cost_shift(best, config.cost_shift_margin) if c_shift is None else float(c_shift)
     return CostModel(shift, g, h_cur, h_nxt)
+
+
+def imputed_ratings(
+    data: TransitionSet, outcome: NDArray[np.int64], lambda_h: float
+) -> tuple[FloatArray, FloatArray]:
+    """z-scored comfort and assistance of each transition's outcome block, shapes (T,), with
+    a missing rating (empty = not rated, allowed by the raw data contract) set to 0, the mean
+    of that participant's rated blocks (design decision 9).
+
+    The human term's expectation over the rated blocks is then used where the rating is
+    unknown: the pair keeps its gait term at its (1 - lambda_h) weight, instead of being
+    dropped or having lambda_h set to 0 for it (which would weight its gait term up by
+    1 / (1 - lambda_h)). A warning names the transitions affected; with no rated block at all
+    the human term vanishes and OPI trains on the gait term alone."""
+    cz, az = data.comfort_z[outcome], data.assistance_z[outcome]
+    missing = np.isnan(cz) | np.isnan(az)
+    if lambda_h > 0 and missing.any():
+        if np.isnan(data.comfort_z).all() and np.isnan(data.assistance_z).all():
+            warnings.warn(
+                "no block is rated: the human term is 0 and OPI trains on the gait term alone",
+                stacklevel=3,
+            )
+        else:
+            warnings.warn(
+                f"real transitions {np.flatnonzero(missing).tolist()} lead to a block with a "
+                "missing rating: its z-score is taken as 0, the participant's mean",
+                stacklevel=3,
+            )
+    return np.nan_to_num(cz, nan=0.0), np.nan_to_num(az, nan=0.0)
 
 
 def mean_pair_cost(costs: CostModel, data: TransitionSet) -> float:

@@ -7,18 +7,22 @@ Heel strikes come from two independent sources that confirm each other:
   from it at heel strike and stays away from it (through one zero crossing in rollover,
   bridged) until toe-off.
 
-A state-channel heel strike confirmed by a loading onset within `match_tol_s` keeps the
-controller's time. A loading onset the state channel missed (the controller stayed in swing
+A state-channel heel strike confirmed by the loading onset that follows it keeps the
+controller's time: the onset may come up to `hs_confirm_s` after the controller's heel strike
+(a soft initial contact carries almost no ankle moment for 100-150 ms in real gait; the
+controller sees the contact first) or up to `match_tol_s` before it (the controller registered
+the contact late). A loading onset the state channel missed (the controller stayed in swing
 mode) is a heel strike the controller did not register; a state-channel heel strike inside
 a loaded stance with no loading onset near it is spurious (a double detection). Where the
 state channel is missing or unreliable altogether, the loading onsets alone segment the log.
 
 Within each cycle [t_HS, next t_HS): t_MPA is the maximal plantarflexion of the loading
 response (the deepest angle between heel strike and the earlier of push-off and mid-stance;
-Table 5.1), t_PO,start the entry into the push-off state (the
-signal fallback is the onset of positive power), t_PO,end the time ankle power falls back to
-zero or below after its push-off peak. Signals are filtered with zero-phase Butterworth
-low-pass filters (scipy.signal) over each run of valid samples; empty samples stay empty.
+Table 5.1; searched on the angle filtered at `f1_cutoff_hz`), t_PO,start the entry into the
+push-off state (the signal fallback is the onset of positive power), t_PO,end the time ankle
+power falls back to zero or below after its push-off peak. Signals are filtered with
+zero-phase Butterworth low-pass filters (scipy.signal) over each run of valid samples; empty
+samples stay empty.
 """
 
 from __future__ import annotations
@@ -40,7 +44,12 @@ class EventSettings:
     """Segmentation and event-detection settings (the `extract_features` section)."""
 
     angle_cutoff_hz: float = 12.0
-    """Low-pass cut-off for the ankle angle [Hz]."""
+    """Low-pass cut-off for the ankle angle used for velocity and push-off events [Hz]."""
+    f1_cutoff_hz: float = 20.0
+    """Low-pass cut-off of the angle on which the maximal plantarflexion (t_MPA) is searched
+    and f1 is read [Hz]. The loading-response dip lasts about 0.1 s; at 12 Hz the filter
+    fills it by up to 0.5 deg on real strides, at 20 Hz by at most 0.22 deg
+    (docs/decisions.md, 'f1 filter')."""
     torque_cutoff_hz: float = 20.0
     """Low-pass cut-off for the torque [Hz]."""
     filter_order: int = 4
@@ -52,8 +61,13 @@ class EventSettings:
     min_stance_s: float = 0.3
     """Shortest loaded period that counts as a stance [s]."""
     match_tol_s: float = 0.04
-    """Largest distance between a state-channel and a loading heel strike that confirm
-    each other [s]."""
+    """Largest lead of a loading onset before the state-channel heel strike it confirms
+    (the controller registered the contact late), and the window searched for loading
+    around an unconfirmed state-channel heel strike [s]."""
+    hs_confirm_s: float = 0.15
+    """Longest delay from a state-channel heel strike to the loading onset (|torque| above
+    `load_threshold_nm`) that confirms it: the stance-onset window. Real heel strikes can
+    carry less than 2 N m for 100-120 ms (soft initial contact, Moreira 2021 P1) [s]."""
     min_state_trust: float = 0.5
     """Share of loading onsets the state channel must confirm to be used at all [-]."""
 
@@ -138,6 +152,7 @@ def heel_strikes(
     """Combine state-channel and loading heel strikes (see the module docstring)."""
     fs = 1.0 / float(np.median(np.diff(t)))
     tol = round(settings.match_tol_s * fs)
+    confirm = round(settings.hs_confirm_s * fs)
     stance = loaded_periods(t, torque_f, settings)
     sig = np.array([s for s, _ in stance], dtype=np.int64)
     st = fsm_heel_strike_indices(fsm)
@@ -145,13 +160,15 @@ def heel_strikes(
     matched_sig = np.zeros(sig.size, bool)
     chosen: list[tuple[int, str]] = []
     for i, s in enumerate(sig):
-        if st.size:
-            k = int(np.argmin(np.abs(st - s)))
-            if abs(int(st[k]) - int(s)) <= tol and not matched_st[k]:
-                matched_st[k] = True
-                matched_sig[i] = True
-                chosen.append((int(st[k]), "both"))
-                continue
+        # candidates: state heel strikes at most `confirm` before the onset or `tol` after it
+        lead = int(s) - st
+        cand = np.flatnonzero((lead <= confirm) & (lead >= -tol) & ~matched_st)
+        if cand.size:
+            k = int(cand[np.argmin(np.abs(lead[cand]))])
+            matched_st[k] = True
+            matched_sig[i] = True
+            chosen.append((int(st[k]), "both"))
+            continue
         chosen.append((int(s), "signal"))
     trust = bool(sig.size == 0 or matched_sig.mean() >= settings.min_state_trust) and st.size > 0
     spurious = []

@@ -85,6 +85,11 @@ def _block_cycles(
     torque_raw = table["ankle_torque_nm"].to_numpy(float)
     angle = lowpass(angle_raw, fs, ev.angle_cutoff_hz, ev.filter_order)
     torque = lowpass(torque_raw, fs, ev.torque_cutoff_hz, ev.filter_order)
+    angle_f1 = (
+        lowpass(angle_raw, fs, ev.f1_cutoff_hz, ev.filter_order)
+        if ev.f1_cutoff_hz != ev.angle_cutoff_hz
+        else angle
+    )
     if "ankle_velocity_dps" in table.columns and table["ankle_velocity_dps"].notna().any():
         vel = lowpass(
             table["ankle_velocity_dps"].to_numpy(float), fs, ev.angle_cutoff_hz, ev.filter_order
@@ -96,7 +101,7 @@ def _block_cycles(
     signals = np.column_stack([angle_raw, torque_raw, fsm, vel])
     for c in range(hs.index.size - 1):
         a, b = int(hs.index[c]), int(hs.index[c + 1])
-        e = cycle_events(a, b, angle, torque, vel, fsm, hs.stance, hs.state_trusted)
+        e = cycle_events(a, b, angle_f1, torque, vel, fsm, hs.stance, hs.state_trusted)
         row: dict[str, object] = {
             "block": block,
             "cycle": c,
@@ -111,7 +116,7 @@ def _block_cycles(
         }
         found = min(e.mpa, e.po_start, e.po_end) >= 0
         feats = (
-            cycle_features(t, angle, vel, torque, a, e.mpa, e.po_start, e.po_end)
+            cycle_features(t, angle_f1, vel, torque, a, e.mpa, e.po_start, e.po_end)
             if found
             else dict.fromkeys(FEATURES, np.nan)
         )
@@ -215,12 +220,14 @@ def block_summary(cycles: pd.DataFrame, raw: RawSession) -> pd.DataFrame:
 
 def extract_settings(
     angle_cutoff_hz: float = 12.0,
+    f1_cutoff_hz: float = 20.0,
     torque_cutoff_hz: float = 20.0,
     filter_order: int = 4,
     load_threshold_nm: float = 2.0,
     bridge_s: float = 0.35,
     min_stance_s: float = 0.3,
     match_tol_s: float = 0.04,
+    hs_confirm_s: float = 0.15,
     min_state_trust: float = 0.5,
     stride_rel_tol: float = 0.3,
     outlier_z: float = 3.5,
@@ -230,12 +237,14 @@ def extract_settings(
     return ExtractSettings(
         events=EventSettings(
             angle_cutoff_hz=angle_cutoff_hz,
+            f1_cutoff_hz=f1_cutoff_hz,
             torque_cutoff_hz=torque_cutoff_hz,
             filter_order=filter_order,
             load_threshold_nm=load_threshold_nm,
             bridge_s=bridge_s,
             min_stance_s=min_stance_s,
             match_tol_s=match_tol_s,
+            hs_confirm_s=hs_confirm_s,
             min_state_trust=min_state_trust,
         ),
         reliability=ReliabilitySettings(

@@ -57,3 +57,43 @@ def test_outlier_and_reconstruction_failure_are_caught(default_extracted):
     out = extract_participant(raw_b, ExtractSettings(), progress=False).set_index("cycle")
     assert out.loc[int(boosted["cycle"]), "reject_reason"] == "outlier"
     assert out.loc[int(flat["cycle"]), "reject_reason"] == "reconstruction_failure"
+
+
+def _one_block(raw, table, k=3):
+    return type(raw)(
+        raw.folder,
+        raw.participant,
+        raw.blocks.iloc[k : k + 1],
+        [table],
+        raw.sample_rate_hz[k : k + 1],
+        raw.nan_runs[k : k + 1],
+    )
+
+
+def test_block_with_flat_torque_keeps_its_cycles_as_rejected(default_extracted):
+    raw, cycles, _ = default_extracted
+    table = raw.telemetry[3].assign(ankle_torque_nm=0.0)
+    out = extract_participant(_one_block(raw, table), ExtractSettings(), progress=False)
+    n_before = int((cycles["block"] == 3).sum())
+    assert abs(len(out) - n_before) <= 2  # segmented by the state channel alone
+    assert not out["valid"].any()
+    assert set(out["reject_reason"]) <= {"no_loading", "dropout"}  # a dropout still ranks first
+    assert (out["reject_reason"] == "no_loading").mean() > 0.8
+    assert (out["hs_source"] == "state").all()
+
+
+def test_block_with_no_loading_and_no_state_keeps_one_row(default_extracted):
+    raw, _, _ = default_extracted
+    table = raw.telemetry[3].assign(ankle_torque_nm=0.0, fsm_state=0)
+    out = extract_participant(_one_block(raw, table), ExtractSettings(), progress=False)
+    assert len(out) == 1
+    row = out.iloc[0]
+    assert row["block"] == 3 and row["reject_reason"] == "no_loading" and not row["valid"]
+    assert np.isnan(row["t_hs"]) and np.isnan(row["f1"])
+
+
+def test_loaded_block_without_a_complete_cycle_keeps_one_row(default_extracted):
+    raw, _, _ = default_extracted
+    table = raw.telemetry[3].iloc[:400].reset_index(drop=True)  # 0.8 s, less than a stride
+    out = extract_participant(_one_block(raw, table), ExtractSettings(), progress=False)
+    assert out["reject_reason"].tolist() == ["no_cycles"]

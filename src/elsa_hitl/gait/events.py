@@ -13,7 +13,8 @@ controller's time: the onset may come up to `hs_confirm_s` after the controller'
 controller sees the contact first) or up to `match_tol_s` before it (the controller registered
 the contact late). A loading onset the state channel missed (the controller stayed in swing
 mode) is a heel strike the controller did not register; a state-channel heel strike inside
-a loaded stance with no loading onset near it is spurious (a double detection). Where the
+a loaded stance with no loading onset near it is spurious (a double detection). In a block
+without any loading (a flat or dead torque channel) the state channel segments alone. Where the
 state channel is missing or unreliable altogether, the loading onsets alone segment the log.
 
 Within each cycle [t_HS, next t_HS): t_MPA is the maximal plantarflexion of the loading
@@ -156,6 +157,16 @@ def heel_strikes(
     stance = loaded_periods(t, torque_f, settings)
     sig = np.array([s for s, _ in stance], dtype=np.int64)
     st = fsm_heel_strike_indices(fsm)
+    if not stance and st.size:
+        # no loading anywhere in the block (torque flat or absent): nothing can confirm the
+        # state channel, so it segments alone and extraction rejects every cycle (no_loading)
+        return HeelStrikes(
+            index=st.astype(np.int64),
+            source=np.full(st.size, "state"),
+            spurious=np.zeros(0, dtype=np.int64),
+            state_trusted=True,
+            stance=[],
+        )
     matched_st = np.zeros(st.size, bool)
     matched_sig = np.zeros(sig.size, bool)
     chosen: list[tuple[int, str]] = []

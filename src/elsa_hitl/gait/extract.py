@@ -4,6 +4,10 @@ Every detected cycle is kept in `cycles.parquet` with `valid` and `reject_reason
 reasons are checked in this order and the first that applies is recorded:
 
 * ``dropout``: an empty sample inside the cycle;
+* ``no_loading``: the block's torque never leaves the swing level (a flat or dead torque
+  channel); its cycles come from the state channel alone, and a block with no heel strike
+  at all keeps one row (cycle 0, no events) with this reason;
+* ``no_cycles``: the block is loaded but holds no complete cycle (one row, cycle 0);
 * ``missed_heel_strike``: the controller did not register this heel strike (its state
   channel stayed in swing through the stance);
 * ``double_heel_strike``: a spurious second heel-strike detection inside the cycle;
@@ -38,6 +42,8 @@ from elsa_hitl.rawdata import RawSession
 
 REASONS = (
     "dropout",
+    "no_loading",
+    "no_cycles",
     "missed_heel_strike",
     "double_heel_strike",
     "implausible_stride",
@@ -126,6 +132,8 @@ def _block_cycles(
         stance_states = np.isin(seg_fsm, (1, 2, 3))
         if np.isnan(signals[max(a - 3, 0) : b]).any():  # also a heel strike found just after a gap
             reason = "dropout"
+        elif not hs.stance:
+            reason = "no_loading"
         elif hs.source[c] == "signal" and hs.state_trusted and not stance_states.any():
             reason = "missed_heel_strike"
         elif ((hs.spurious > a) & (hs.spurious < b)).any():
@@ -145,6 +153,18 @@ def _block_cycles(
                 reason = "reconstruction_failure"
         row["reject_reason"] = reason
         rows.append(row)
+    if not rows:  # the block must not vanish from cycles.parquet: one row says why
+        empty: dict[str, object] = {
+            "block": block,
+            "cycle": 0,
+            **dict.fromkeys(("t_hs", "t_mpa", "t_po_start", "t_po_end", "t_toe_off"), np.nan),
+            "stride_s": np.nan,
+            "hs_source": "none",
+            "po_start_source": "none",
+            **dict.fromkeys(FEATURES, np.nan),
+            "reject_reason": "no_cycles" if hs.stance else "no_loading",
+        }
+        rows.append(empty)
     return rows
 
 

@@ -218,3 +218,204 @@ def test_derive_velocity_matches_analytic_derivative():
     angle[500:510] = np.nan
     vel = derive_velocity(t, angle)
     assert np.isnan(vel[495:515]).all() and np.isfinite(vel[:480]).all()
+
+
+# ---- robustness: unsafe ids, wrong units, malformed files (issue "Robustness") ----
+
+
+def lines_of(path):
+    return path.read_text().splitlines()
+
+
+def write_lines(path, lines, newline="\n"):
+    path.write_bytes((newline.join(lines) + newline).encode())
+
+
+@pytest.mark.parametrize("bad_id", ["../victim", "lab/P03", "", ".hidden", "a b", "x" * 65])
+def test_unsafe_participant_id_rejected(folder, bad_id):
+    info = json.loads((folder / "participant.json").read_text())
+    info["id"] = bad_id
+    (folder / "participant.json").write_text(json.dumps(info))
+    found, _ = problems(folder)
+    assert len(found) == 1
+    assert found[0].startswith("participant.json, field id: Value error, must be 1-64 letters")
+    assert repr(bad_id) in found[0]
+
+
+def test_safe_participant_id_accepted(folder):
+    info = json.loads((folder / "participant.json").read_text())
+    info["id"] = "LAB_07-b"
+    (folder / "participant.json").write_text(json.dumps(info))
+    assert read_raw(folder).participant.id == "LAB_07-b"
+
+
+def _scale(column, factor):
+    def edit(t):
+        t[column] = (t[column].astype(float) * factor).map(repr)
+
+    return edit
+
+
+def test_angle_in_radians_detected(folder):
+    edit_block(folder, 1, _scale("ankle_angle_deg", np.pi / 180))
+    found, _ = problems(folder)
+    assert len(found) == 1
+    assert found[0].startswith("block_001.csv, column ankle_angle_deg: range of motion")
+    assert "looks like radians" in found[0] and "multiply by 180/pi" in found[0]
+
+
+def test_flipped_torque_sign_detected(folder):
+    edit_block(folder, 2, _scale("ankle_torque_nm", -1.0))
+    found, _ = problems(folder)
+    assert len(found) == 1
+    assert found[0].startswith("block_002.csv, column ankle_torque_nm: median -")
+    assert "during push-off (fsm_state 3)" in found[0] and "sign looks flipped" in found[0]
+
+
+def test_time_in_milliseconds_detected(folder):
+    edit_block(folder, 0, _scale("t_s", 1000.0))
+    found, _ = problems(folder)
+    assert len(found) == 1
+    assert found[0].startswith("block_000.csv, column t_s: median sample interval 2 s")
+    assert "divide t_s by 1000" in found[0]
+
+
+def test_implausible_block_duration_detected():
+    from elsa_hitl.rawdata import validate_telemetry
+
+    t = np.arange(0.0, 4000.01, 0.05)
+    table = pd.DataFrame(
+        {
+            "t_s": t,
+            "ankle_angle_deg": 10 * np.sin(t),
+            "ankle_torque_nm": 40 * np.sin(t) ** 2,
+            "fsm_state": np.zeros(t.size, dtype=int),
+        }
+    )
+    found, _, _ = validate_telemetry(table, "block_004.csv", 0.5)
+    assert found == [
+        "block_004.csv, column t_s: the block lasts 4000 s, more than 3600 s (expected seconds; "
+        "is t_s in milliseconds?)"
+    ]
+
+
+def test_duplicated_column_header_detected(folder):
+    path = folder / "block_001.csv"
+    lines = lines_of(path)
+    header = lines[0].split(",")
+    lines = [",".join([*header, "ankle_angle_deg"])] + [f"{ln},0" for ln in lines[1:]]
+    write_lines(path, lines)
+    found, _ = problems(folder)
+    pos = header.index("ankle_angle_deg") + 1
+    assert found == [
+        f"block_001.csv line 1: column 'ankle_angle_deg' appears 2 times in the header "
+        f"(fields {pos}, {len(header) + 1})"
+    ]
+
+
+@pytest.mark.parametrize("name", ["blocks.csv", "block_002.csv"])
+def test_empty_and_header_only_csv(folder, name):
+    path = folder / name
+    header = lines_of(path)[0]
+    path.write_bytes(b"")
+    found, _ = problems(folder)
+    assert found == [f"{name}: empty file (0 bytes), expected a header line"]
+    write_lines(path, [header])
+    found, _ = problems(folder)
+    assert found == [f"{name}: header only, no data rows"]
+
+
+def test_empty_participant_json(folder):
+    (folder / "participant.json").write_bytes(b"")
+    found, _ = problems(folder)
+    assert found[0].startswith("participant.json: empty file (0 bytes)")
+
+
+@pytest.mark.parametrize(("sep", "word"), [(";", "semicolons"), ("\t", "tabs")])
+@pytest.mark.parametrize("name", ["blocks.csv", "block_001.csv"])
+def test_other_separator_named(folder, name, sep, word):
+    path = folder / name
+    table = pd.read_csv(path, dtype=str, keep_default_na=False)
+    table.to_csv(path, sep=sep, index=False)
+    found, _ = problems(folder)
+    assert found == [
+        f"{name} line 1: fields are separated by {word} ({sep!r}); the contract uses commas (',')"
+    ]
+
+
+def test_all_empty_velocity_column_is_absent(folder, tmp_path):
+    edit_block(folder, 1, lambda t: t.assign(ankle_velocity_dps=""))
+    raw = read_raw(folder)
+    assert "ankle_velocity_dps" not in raw.telemetry[1].columns
+    assert "ankle_velocity_dps" in raw.telemetry[0].columns
+    _, report = acquire_folder(folder, tmp_path / "out")
+    assert report["velocity_derived_blocks"] == [1]
+
+
+def test_comment_and_blank_lines_keep_physical_line_numbers(folder):
+    path = folder / "block_000.csv"
+    lines = lines_of(path)
+    original = list(lines)
+    cols = lines[0].split(",")
+    row = lines[11].split(",")  # data row 10, line 12 of the unedited file
+    row[cols.index("ankle_torque_nm")] = "n/a"
+    lines[11] = ",".join(row)
+    # a comment before the header, a comment after it and a blank line in the data
+    lines = ["# exported by the lab", lines[0], "# units: s, deg, N m", *lines[1:6], "", *lines[6:]]
+    write_lines(path, lines)
+    found, _ = problems(folder)
+    assert found == ["block_000.csv line 15, column ankle_torque_nm: 'n/a' is not a number"]
+    assert lines[14].split(",")[cols.index("ankle_torque_nm")] == "n/a"  # line 15, 1-based
+    b = folder / "blocks.csv"
+    blines = lines_of(b)
+    write_lines(path, original)
+    assert read_raw(folder)  # the telemetry is fine again
+    bad = blines[2].split(",")
+    bad[3] = "75"  # tau_lim of block 1
+    write_lines(
+        b, [blines[0], "", "# block 0 was a warm-up", blines[1], ",".join(bad), *blines[3:]]
+    )
+    found, _ = problems(folder)
+    assert found == ["blocks.csv line 5, column tau_lim: 75 N m outside Table 5.2 bounds [10, 60]"]
+
+
+def test_comment_lines_alone_are_read(folder):
+    before = read_raw(folder).telemetry[2]
+    path = folder / "block_002.csv"
+    lines = lines_of(path)
+    write_lines(path, ["# ELSA export v2", lines[0], *lines[1:], "", "# end of block"])
+    pd.testing.assert_frame_equal(read_raw(folder).telemetry[2], before)
+
+
+def test_non_numeric_state_and_empty_time(folder):
+    def edit(t):
+        t.loc[30, "fsm_state"] = "swing"
+        t.loc[40, "t_s"] = ""
+
+    edit_block(folder, 0, edit)
+    found, _ = problems(folder)
+    assert "block_000.csv line 32, column fsm_state: 'swing' is not a number" in found
+    assert "block_000.csv line 42, column t_s: empty or not a number" in found
+
+
+def test_duplicated_block_row(folder):
+    b = folder / "blocks.csv"
+    lines = lines_of(b)
+    write_lines(b, [*lines[:3], lines[2], *lines[3:]])
+    found, _ = problems(folder)
+    assert (
+        "blocks.csv line 4, column block: block 1 listed again (first on line 3); "
+        "each block has one row"
+    ) in found
+
+
+def test_bom_and_crlf_accepted(folder):
+    for name in ("blocks.csv", "block_000.csv"):
+        path = folder / name
+        text = path.read_text().replace("\n", "\r\n")
+        path.write_bytes(b"\xef\xbb\xbf" + text.encode())
+    info = (folder / "participant.json").read_text()
+    (folder / "participant.json").write_bytes(b"\xef\xbb\xbf" + info.replace("\n", "\r\n").encode())
+    raw = read_raw(folder)
+    assert list(raw.blocks.columns[:1]) == ["block"]
+    assert raw.telemetry[0].columns[0] == "t_s" and len(raw.telemetry[0]) > 100

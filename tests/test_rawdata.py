@@ -419,3 +419,16 @@ def test_bom_and_crlf_accepted(folder):
     raw = read_raw(folder)
     assert list(raw.blocks.columns[:1]) == ["block"]
     assert raw.telemetry[0].columns[0] == "t_s" and len(raw.telemetry[0]) > 100
+
+
+def test_constant_angle_reported_as_dead_channel(folder):
+    edit_block(folder, 0, lambda t: t.assign(ankle_angle_deg="1.5"))
+    found, _ = problems(folder)
+    assert found == [
+        "block_000.csv, column ankle_angle_deg: constant 1.5 over the block (a dead angle channel?)"
+    ]
+
+
+def test_flat_torque_channel_is_imported(folder):
+    edit_block(folder, 1, lambda t: t.assign(ankle_torque_nm="0"))
+    assert (read_raw(folder).telemetry[1]["ankle_torque_nm"] == 0).all()  # extract rejects it

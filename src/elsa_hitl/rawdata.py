@@ -360,7 +360,12 @@ def _plausibility(
     finite = angle[np.isfinite(angle)]
     if finite.size:
         span = float(finite.max() - finite.min())
-        if span < MIN_ANGLE_RANGE_DEG:
+        if span == 0.0:
+            problems.append(
+                f"{fname}, column ankle_angle_deg: constant {finite[0]:g} over the block "
+                "(a dead angle channel?)"
+            )
+        elif span < MIN_ANGLE_RANGE_DEG:
             problems.append(
                 f"{fname}, column ankle_angle_deg: range of motion {span:.3g} over the block, "
                 f"below {MIN_ANGLE_RANGE_DEG:g} deg; the angle looks like radians "

@@ -240,18 +240,18 @@ def block_summary(cycles: pd.DataFrame, raw: RawSession) -> pd.DataFrame:
 
 def extract_settings(
     angle_cutoff_hz: float = 12.0,
-    f1_cutoff_hz: float = 20.0,
     torque_cutoff_hz: float = 20.0,
     filter_order: int = 4,
     load_threshold_nm: float = 2.0,
     bridge_s: float = 0.35,
     min_stance_s: float = 0.3,
     match_tol_s: float = 0.04,
-    hs_confirm_s: float = 0.15,
     min_state_trust: float = 0.5,
     stride_rel_tol: float = 0.3,
     outlier_z: float = 3.5,
     min_cycles_for_outliers: int = 8,
+    f1_cutoff_hz: float = 20.0,
+    hs_confirm_s: float = 0.15,
 ) -> ExtractSettings:
     """The settings from the flat `extract_features` section of params.yaml."""
     return ExtractSettings(

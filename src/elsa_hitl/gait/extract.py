@@ -4,6 +4,10 @@ Every detected cycle is kept in `cycles.parquet` with `valid` and `reject_reason
 reasons are checked in this order and the first that applies is recorded:
 
 * ``dropout``: an empty sample inside the cycle;
+* ``no_loading``: the block's torque never leaves the swing level (a flat or dead torque
+  channel); its cycles come from the state channel alone, and a block with no heel strike
+  at all keeps one row (cycle 0, no events) with this reason;
+* ``no_cycles``: the block is loaded but holds no complete cycle (one row, cycle 0);
 * ``missed_heel_strike``: the controller did not register this heel strike (its state
   channel stayed in swing through the stance);
 * ``double_heel_strike``: a spurious second heel-strike detection inside the cycle;
@@ -38,6 +42,8 @@ from elsa_hitl.rawdata import RawSession
 
 REASONS = (
     "dropout",
+    "no_loading",
+    "no_cycles",
     "missed_heel_strike",
     "double_heel_strike",
     "implausible_stride",
@@ -85,6 +91,11 @@ def _block_cycles(
     torque_raw = table["ankle_torque_nm"].to_numpy(float)
     angle = lowpass(angle_raw, fs, ev.angle_cutoff_hz, ev.filter_order)
     torque = lowpass(torque_raw, fs, ev.torque_cutoff_hz, ev.filter_order)
+    angle_f1 = (
+        lowpass(angle_raw, fs, ev.f1_cutoff_hz, ev.filter_order)
+        if ev.f1_cutoff_hz != ev.angle_cutoff_hz
+        else angle
+    )
     if "ankle_velocity_dps" in table.columns and table["ankle_velocity_dps"].notna().any():
         vel = lowpass(
             table["ankle_velocity_dps"].to_numpy(float), fs, ev.angle_cutoff_hz, ev.filter_order
@@ -96,7 +107,7 @@ def _block_cycles(
     signals = np.column_stack([angle_raw, torque_raw, fsm, vel])
     for c in range(hs.index.size - 1):
         a, b = int(hs.index[c]), int(hs.index[c + 1])
-        e = cycle_events(a, b, angle, torque, vel, fsm, hs.stance, hs.state_trusted)
+        e = cycle_events(a, b, angle_f1, torque, vel, fsm, hs.stance, hs.state_trusted)
         row: dict[str, object] = {
             "block": block,
             "cycle": c,
@@ -111,7 +122,7 @@ def _block_cycles(
         }
         found = min(e.mpa, e.po_start, e.po_end) >= 0
         feats = (
-            cycle_features(t, angle, vel, torque, a, e.mpa, e.po_start, e.po_end)
+            cycle_features(t, angle_f1, vel, torque, a, e.mpa, e.po_start, e.po_end)
             if found
             else dict.fromkeys(FEATURES, np.nan)
         )
@@ -121,6 +132,8 @@ def _block_cycles(
         stance_states = np.isin(seg_fsm, (1, 2, 3))
         if np.isnan(signals[max(a - 3, 0) : b]).any():  # also a heel strike found just after a gap
             reason = "dropout"
+        elif not hs.stance:
+            reason = "no_loading"
         elif hs.source[c] == "signal" and hs.state_trusted and not stance_states.any():
             reason = "missed_heel_strike"
         elif ((hs.spurious > a) & (hs.spurious < b)).any():
@@ -140,6 +153,18 @@ def _block_cycles(
                 reason = "reconstruction_failure"
         row["reject_reason"] = reason
         rows.append(row)
+    if not rows:  # the block must not vanish from cycles.parquet: one row says why
+        empty: dict[str, object] = {
+            "block": block,
+            "cycle": 0,
+            **dict.fromkeys(("t_hs", "t_mpa", "t_po_start", "t_po_end", "t_toe_off"), np.nan),
+            "stride_s": np.nan,
+            "hs_source": "none",
+            "po_start_source": "none",
+            **dict.fromkeys(FEATURES, np.nan),
+            "reject_reason": "no_cycles" if hs.stance else "no_loading",
+        }
+        rows.append(empty)
     return rows
 
 
@@ -225,17 +250,21 @@ def extract_settings(
     stride_rel_tol: float = 0.3,
     outlier_z: float = 3.5,
     min_cycles_for_outliers: int = 8,
+    f1_cutoff_hz: float = 20.0,
+    hs_confirm_s: float = 0.15,
 ) -> ExtractSettings:
     """The settings from the flat `extract_features` section of params.yaml."""
     return ExtractSettings(
         events=EventSettings(
             angle_cutoff_hz=angle_cutoff_hz,
+            f1_cutoff_hz=f1_cutoff_hz,
             torque_cutoff_hz=torque_cutoff_hz,
             filter_order=filter_order,
             load_threshold_nm=load_threshold_nm,
             bridge_s=bridge_s,
             min_stance_s=min_stance_s,
             match_tol_s=match_tol_s,
+            hs_confirm_s=hs_confirm_s,
             min_state_trust=min_state_trust,
         ),
         reliability=ReliabilitySettings(

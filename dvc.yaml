@@ -32,11 +32,12 @@ stages:
   extract_features:
     cmd: mkdir -p book/executed data/features && papermill --log-level WARNING notebooks/02_extract_features.ipynb
       book/executed/02_extract_features.ipynb -p angle_cutoff_hz ${extract_features.angle_cutoff_hz} -p
-      torque_cutoff_hz ${extract_features.torque_cutoff_hz} -p filter_order ${extract_features.filter_order}
-      -p load_threshold_nm ${extract_features.load_threshold_nm} -p bridge_s ${extract_features.bridge_s}
-      -p min_stance_s ${extract_features.min_stance_s} -p match_tol_s ${extract_features.match_tol_s}
-      -p min_state_trust ${extract_features.min_state_trust} -p stride_rel_tol ${extract_features.stride_rel_tol}
-      -p outlier_z ${extract_features.outlier_z} -p min_cycles_for_outliers ${extract_features.min_cycles_for_outliers}
+      f1_cutoff_hz ${extract_features.f1_cutoff_hz} -p torque_cutoff_hz ${extract_features.torque_cutoff_hz}
+      -p filter_order ${extract_features.filter_order} -p load_threshold_nm ${extract_features.load_threshold_nm}
+      -p bridge_s ${extract_features.bridge_s} -p min_stance_s ${extract_features.min_stance_s} -p match_tol_s
+      ${extract_features.match_tol_s} -p hs_confirm_s ${extract_features.hs_confirm_s} -p min_state_trust
+      ${extract_features.min_state_trust} -p stride_rel_tol ${extract_features.stride_rel_tol} -p outlier_z
+      ${extract_features.outlier_z} -p min_cycles_for_outliers ${extract_features.min_cycles_for_outliers}
       && python -m elsa_hitl.nbclean book/executed/02_extract_features.ipynb
     deps:
     - notebooks/02_extract_features.ipynb

@@ -17,12 +17,14 @@ acquire:
 
 extract_features:
   angle_cutoff_hz: 12.0     # Butterworth low-pass of the angle (zero phase)
+  f1_cutoff_hz: 20.0        # ... of the angle from which t_MPA and f1 are read (docs/decisions.md)
   torque_cutoff_hz: 20.0    # ... and of the torque
   filter_order: 4
   load_threshold_nm: 2.0    # |torque| above this: the limb is loaded (stance)
   bridge_s: 0.35            # unloaded gaps bridged inside stance (rollover zero crossing)
   min_stance_s: 0.3
   match_tol_s: 0.04         # state-channel and loading heel strikes closer than this agree
+  hs_confirm_s: 0.15        # ... or loading that follows a state-channel heel strike this soon
   min_state_trust: 0.5      # below this share of confirmed heel strikes, ignore fsm_state
   stride_rel_tol: 0.3       # stride farther than this from the block median: implausible
   outlier_z: 3.5            # robust z-score of a within-block outlier

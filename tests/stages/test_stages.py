@@ -41,12 +41,14 @@ ACQUIRE = dict(
 )
 EXTRACT = dict(
     angle_cutoff_hz=12.0,
+    f1_cutoff_hz=20.0,
     torque_cutoff_hz=20.0,
     filter_order=4,
     load_threshold_nm=2.0,
     bridge_s=0.35,
     min_stance_s=0.3,
     match_tol_s=0.04,
+    hs_confirm_s=0.15,
     min_state_trust=0.5,
     stride_rel_tol=0.3,
     outlier_z=3.5,

@@ -239,21 +239,23 @@ def block_summary(cycles: pd.DataFrame, raw: RawSession) -> pd.DataFrame:
 
 
 def extract_settings(
-    angle_cutoff_hz: float = 12.0,
-    torque_cutoff_hz: float = 20.0,
-    filter_order: int = 4,
-    load_threshold_nm: float = 2.0,
-    bridge_s: float = 0.35,
-    min_stance_s: float = 0.3,
-    match_tol_s: float = 0.04,
-    min_state_trust: float = 0.5,
-    stride_rel_tol: float = 0.3,
-    outlier_z: float = 3.5,
-    min_cycles_for_outliers: int = 8,
-    f1_cutoff_hz: float = 20.0,
-    hs_confirm_s: float = 0.15,
+    *,
+    angle_cutoff_hz: float,
+    torque_cutoff_hz: float,
+    filter_order: int,
+    load_threshold_nm: float,
+    bridge_s: float,
+    min_stance_s: float,
+    match_tol_s: float,
+    min_state_trust: float,
+    stride_rel_tol: float,
+    outlier_z: float,
+    min_cycles_for_outliers: int,
+    f1_cutoff_hz: float,
+    hs_confirm_s: float,
 ) -> ExtractSettings:
-    """The settings from the flat `extract_features` section of params.yaml."""
+    """The settings from the flat `extract_features` section of params.yaml (every field;
+    the defaults live in EventSettings and ReliabilitySettings, which params.yaml mirrors)."""
     return ExtractSettings(
         events=EventSettings(
             angle_cutoff_hz=angle_cutoff_hz,

@@ -10,68 +10,77 @@ import dataclasses
 import json
 import shutil
 from pathlib import Path
-from typing import Any
+from typing import Any, TypeVar
 
 import pandas as pd
 
 from elsa_hitl.rawdata import RawSession, canonical_copy, read_raw, write_raw
 from elsa_hitl.sim.participant import (
-    CorruptionModel,
-    GaitConfig,
-    SensorModel,
     SimulatedSession,
     VirtualParticipantConfig,
     simulate_session,
 )
-from elsa_hitl.sim.protocol import ProtocolConfig
 
 REPORT = "acquire_report.json"
 
+_T = TypeVar("_T")
+
 
 def virtual_config(
-    participant_id: str = "VP01",
-    seed: int = 20240601,
-    n_blocks: int = 53,
-    cycles_per_block: int = 60,
-    rated_cycles: int = 15,
-    mass_kg: float = 75.0,
-    speed_kmh: float = 1.0,
-    side: str = "right",
-    sample_rate_hz: float = 500.0,
+    *,
+    participant_id: str | None = None,
+    seed: int | None = None,
+    n_blocks: int | None = None,
+    cycles_per_block: int | None = None,
+    rated_cycles: int | None = None,
+    mass_kg: float | None = None,
+    speed_kmh: float | None = None,
+    side: str | None = None,
+    sample_rate_hz: float | None = None,
     corruption_scale: float = 1.0,
 ) -> VirtualParticipantConfig:
     """The virtual participant configured by the `acquire` section of params.yaml.
 
+    Every argument left out (None) keeps the documented default of its dataclass field
+    (VirtualParticipantConfig, GaitConfig, SensorModel, ProtocolConfig), the one place the
+    defaults live; params.yaml mirrors them (tests/sim/test_recording.py checks).
     `corruption_scale` multiplies the default rates of corrupted cycles (0 gives clean data).
-    All other constants are the documented defaults of the dataclasses.
     """
     if corruption_scale < 0:
         raise ValueError(f"acquire.corruption_scale must be >= 0, got {corruption_scale}")
-    if rated_cycles > cycles_per_block:
-        raise ValueError(
-            f"acquire.rated_cycles ({rated_cycles}) exceeds cycles_per_block ({cycles_per_block})"
-        )
-    base = CorruptionModel()
-    corruption = dataclasses.replace(
-        base,
-        p_missed_hs=base.p_missed_hs * corruption_scale,
-        p_double_hs=base.p_double_hs * corruption_scale,
-        p_dropout=base.p_dropout * corruption_scale,
+    base = VirtualParticipantConfig()
+    protocol = _replace(
+        base.protocol,
+        n_blocks=n_blocks,
+        cycles_per_block=cycles_per_block,
+        rated_cycles=rated_cycles,
     )
-    return VirtualParticipantConfig(
+    if protocol.rated_cycles > protocol.cycles_per_block:
+        raise ValueError(
+            f"acquire.rated_cycles ({protocol.rated_cycles}) exceeds cycles_per_block "
+            f"({protocol.cycles_per_block})"
+        )
+    corruption = dataclasses.replace(
+        base.corruption,
+        p_missed_hs=base.corruption.p_missed_hs * corruption_scale,
+        p_double_hs=base.corruption.p_double_hs * corruption_scale,
+        p_dropout=base.corruption.p_dropout * corruption_scale,
+    )
+    return _replace(
+        base,
         participant_id=participant_id,
         side=side,
         seed=seed,
-        gait=dataclasses.replace(GaitConfig(), mass_kg=mass_kg, speed_kmh=speed_kmh),
-        sensor=dataclasses.replace(SensorModel(), sample_rate_hz=sample_rate_hz),
+        gait=_replace(base.gait, mass_kg=mass_kg, speed_kmh=speed_kmh),
+        sensor=_replace(base.sensor, sample_rate_hz=sample_rate_hz),
         corruption=corruption,
-        protocol=dataclasses.replace(
-            ProtocolConfig(),
-            n_blocks=n_blocks,
-            cycles_per_block=cycles_per_block,
-            rated_cycles=rated_cycles,
-        ),
+        protocol=protocol,
     )
+
+
+def _replace(obj: _T, **changes: Any) -> _T:
+    """dataclasses.replace with the changes that are not None."""
+    return dataclasses.replace(obj, **{k: v for k, v in changes.items() if v is not None})  # type: ignore[type-var]
 
 
 def write_truth(folder: Path, session: SimulatedSession) -> None:

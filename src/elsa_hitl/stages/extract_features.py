@@ -25,12 +25,14 @@ class ExtractResult(NamedTuple):
 
 def run_extract_features(
     angle_cutoff_hz: float,
+    f1_cutoff_hz: float,
     torque_cutoff_hz: float,
     filter_order: int,
     load_threshold_nm: float,
     bridge_s: float,
     min_stance_s: float,
     match_tol_s: float,
+    hs_confirm_s: float,
     min_state_trust: float,
     stride_rel_tol: float,
     outlier_z: float,
@@ -42,12 +44,14 @@ def run_extract_features(
     base = data_root(root)
     settings = extract_settings(
         angle_cutoff_hz=angle_cutoff_hz,
+        f1_cutoff_hz=f1_cutoff_hz,
         torque_cutoff_hz=torque_cutoff_hz,
         filter_order=filter_order,
         load_threshold_nm=load_threshold_nm,
         bridge_s=bridge_s,
         min_stance_s=min_stance_s,
         match_tol_s=match_tol_s,
+        hs_confirm_s=hs_confirm_s,
         min_state_trust=min_state_trust,
         stride_rel_tol=stride_rel_tol,
         outlier_z=outlier_z,

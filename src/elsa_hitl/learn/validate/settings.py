@@ -20,7 +20,7 @@ class ValidationSettings:
     """Perturbation sd as a share of each feature's empirical sd."""
     saturation_tol: float = 1e-6
     """Distance to a bound, normalised units, below which a parameter is saturated."""
-    seed: int = 0
+    seed: int = 20240601
     """Seed of the sensitivity perturbations and of the fold assignment."""
 
 

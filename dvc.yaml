@@ -186,20 +186,22 @@ stages:
     foreach: ${ablations}
     do:
       cmd: mkdir -p book/executed data/models/ablations data/metrics/ablations && papermill --log-level
-        WARNING notebooks/07_ablation.ipynb book/executed/07_ablation_${key}.ipynb -p axis ${key} -p values
-        "${item}" -p gamma ${train.gamma} -p n_iterations ${train.n_iterations} -p tol ${train.tol} -p
-        lambda_h ${train.lambda_h} -p alpha ${train.alpha} -p feature_weights "${train.feature_weights}"
-        -p R_a_per_dim_scale "${train.R_a_per_dim_scale}" -p sdp_eps ${train.sdp_eps} -p lambda_reg ${train.lambda_reg}
-        -p cost_shift_margin ${train.cost_shift_margin} -p use_bias ${train.use_bias} -p reward_on "${train.reward_on}"
-        -p state_scaling "${train.state_scaling}" -p cv_folds ${validate.cv_folds} -p sensitivity_rel
-        ${validate.sensitivity_rel} -p saturation_tol ${validate.saturation_tol} -p seed ${validate.seed}
-        && python -m elsa_hitl.nbclean book/executed/07_ablation_${key}.ipynb
+        WARNING notebooks/07_ablation.ipynb book/executed/07_ablation_${key}.ipynb -p axis ${key} -p ${key}
+        "${item}" -p cv_folds ${validate.cv_folds} -p sensitivity_rel ${validate.sensitivity_rel} -p saturation_tol
+        ${validate.saturation_tol} -p seed ${validate.seed} && python -m elsa_hitl.nbclean book/executed/07_ablation_${key}.ipynb
       deps:
       - notebooks/07_ablation.ipynb
       - data/transitions
       - data/models/baseline
-      - src/elsa_hitl/campaign/ablation.py
+      - data/validation/baseline.npz
+      - src/elsa_hitl/campaign/axes.py
+      - src/elsa_hitl/campaign/findings.py
+      - src/elsa_hitl/campaign/presets.py
+      - src/elsa_hitl/campaign/results.py
+      - src/elsa_hitl/campaign/runs.py
+      - src/elsa_hitl/campaign/tables.py
       - src/elsa_hitl/campaign/thesis_numbers.py
+      - src/elsa_hitl/campaign/units.py
       - src/elsa_hitl/device.py
       - src/elsa_hitl/figures/ablation.py
       - src/elsa_hitl/figures/opi.py
@@ -211,9 +213,11 @@ stages:
       - src/elsa_hitl/learn/transitions.py
       - src/elsa_hitl/learn/validate.py
       - src/elsa_hitl/paths.py
+      - src/elsa_hitl/stages/ablate.py
+      - src/elsa_hitl/stages/common.py
+      - src/elsa_hitl/stages/validate.py
       params:
       - ablations.${key}
-      - train
       - validate
       outs:
       - data/models/ablations/${key}
@@ -224,15 +228,12 @@ stages:
   retain:
     cmd: mkdir -p book/executed data/models && papermill --log-level WARNING notebooks/08_retain.ipynb
       book/executed/08_retain.ipynb -p min_gain ${retain.min_gain} -p tolerance ${retain.tolerance} -p
-      gamma ${train.gamma} -p n_iterations ${train.n_iterations} -p tol ${train.tol} -p lambda_h ${train.lambda_h}
-      -p alpha ${train.alpha} -p feature_weights "${train.feature_weights}" -p R_a_per_dim_scale "${train.R_a_per_dim_scale}"
-      -p sdp_eps ${train.sdp_eps} -p lambda_reg ${train.lambda_reg} -p cost_shift_margin ${train.cost_shift_margin}
-      -p use_bias ${train.use_bias} -p reward_on "${train.reward_on}" -p state_scaling "${train.state_scaling}"
-      -p cv_folds ${validate.cv_folds} -p sensitivity_rel ${validate.sensitivity_rel} -p saturation_tol
-      ${validate.saturation_tol} -p seed ${validate.seed} && python -m elsa_hitl.nbclean book/executed/08_retain.ipynb
+      cv_folds ${validate.cv_folds} -p sensitivity_rel ${validate.sensitivity_rel} -p saturation_tol ${validate.saturation_tol}
+      -p seed ${validate.seed} && python -m elsa_hitl.nbclean book/executed/08_retain.ipynb
     deps:
     - notebooks/08_retain.ipynb
     - data/transitions
+    - data/models/baseline
     - data/metrics/baseline.json
     - data/metrics/ablations/feature_weights.json
     - data/metrics/ablations/R_a_per_dim_scale.json
@@ -240,8 +241,14 @@ stages:
     - data/metrics/ablations/lambda_reg.json
     - data/metrics/ablations/lambda_h.json
     - data/metrics/ablations/alpha.json
-    - src/elsa_hitl/campaign/ablation.py
+    - src/elsa_hitl/campaign/axes.py
+    - src/elsa_hitl/campaign/findings.py
+    - src/elsa_hitl/campaign/presets.py
+    - src/elsa_hitl/campaign/results.py
+    - src/elsa_hitl/campaign/retain.py
+    - src/elsa_hitl/campaign/runs.py
     - src/elsa_hitl/campaign/thesis_numbers.py
+    - src/elsa_hitl/campaign/units.py
     - src/elsa_hitl/device.py
     - src/elsa_hitl/figures/ablation.py
     - src/elsa_hitl/figures/opi.py
@@ -253,9 +260,12 @@ stages:
     - src/elsa_hitl/learn/transitions.py
     - src/elsa_hitl/learn/validate.py
     - src/elsa_hitl/paths.py
+    - src/elsa_hitl/stages/ablate.py
+    - src/elsa_hitl/stages/common.py
+    - src/elsa_hitl/stages/retain.py
+    - src/elsa_hitl/stages/validate.py
     params:
     - retain
-    - train
     - validate
     outs:
     - data/models/retained
@@ -290,10 +300,21 @@ stages:
     - data/metrics/ablations/alpha.json
     - data/metrics/retained.json
     - data/metrics/retain_decisions.json
-    - src/elsa_hitl/campaign/ablation.py
+    - src/elsa_hitl/campaign/axes.py
+    - src/elsa_hitl/campaign/findings.py
+    - src/elsa_hitl/campaign/presets.py
     - src/elsa_hitl/campaign/report.py
+    - src/elsa_hitl/campaign/report_findings.py
+    - src/elsa_hitl/campaign/report_numbers.py
+    - src/elsa_hitl/campaign/results.py
+    - src/elsa_hitl/campaign/retain.py
+    - src/elsa_hitl/campaign/runs.py
     - src/elsa_hitl/campaign/thesis_numbers.py
+    - src/elsa_hitl/campaign/units.py
     - src/elsa_hitl/device.py
+    - src/elsa_hitl/figures/ablation.py
+    - src/elsa_hitl/figures/opi.py
+    - src/elsa_hitl/figures/style.py
     - src/elsa_hitl/gait/features.py
     - src/elsa_hitl/learn/config.py
     - src/elsa_hitl/learn/opi.py
@@ -301,6 +322,10 @@ stages:
     - src/elsa_hitl/learn/transitions.py
     - src/elsa_hitl/learn/validate.py
     - src/elsa_hitl/paths.py
+    - src/elsa_hitl/stages/ablate.py
+    - src/elsa_hitl/stages/common.py
+    - src/elsa_hitl/stages/report.py
+    - src/elsa_hitl/stages/validate.py
     params:
     - report
     outs:

@@ -1,5 +1,5 @@
-"""Benchmark: the whole ablation campaign (23 configurations, each validated with 5-fold
-CV) with the library alone, no notebooks (target < 60 s). Run after `dvc repro`.
+"""Benchmark: the whole ablation campaign (22 variants, each validated with 5-fold CV) with
+the library alone, no notebooks (target < 60 s). Run after `dvc repro`.
 Usage: python benchmarks/bench_ablation.py
 """
 
@@ -7,7 +7,8 @@ from __future__ import annotations
 
 import time
 
-from elsa_hitl.campaign.ablation import TABLE_7_1, run_axis
+from elsa_hitl.campaign.axes import AXES
+from elsa_hitl.campaign.runs import run_axis
 from elsa_hitl.learn.opi import config_from_params, train
 from elsa_hitl.learn.transitions import load_transition_set
 from elsa_hitl.learn.validate import ValidationSettings, validate
@@ -23,13 +24,11 @@ def main() -> None:
     base_result = validate(model, data, settings)
     times = {"baseline": time.perf_counter() - t0}
     n = 1
-    for axis, values in TABLE_7_1.items():
+    for axis in AXES:
         t = time.perf_counter()
-        run = run_axis(
-            axis, ";".join(str(v) for v in values), baseline, data, settings, model, base_result
-        )
-        times[axis] = time.perf_counter() - t
-        n += len(run["variants"])
+        run = run_axis(axis, list(axis.thesis_values), model, base_result, data, settings)
+        times[axis.name] = time.perf_counter() - t
+        n += len(run.variants)
     total = sum(times.values())
     print(" | ".join(f"{k} {v:.1f} s" for k, v in times.items()))
     print(

@@ -19,8 +19,8 @@ STAGE_OF = {
     "04_build_transitions": "build_transitions",
     "05_train": "train",
     "06_validate": "validate",
-    "07_ablation": ("train", "validate"),
-    "08_retain": ("retain", "train", "validate"),
+    "07_ablation": ("ablations", "validate"),
+    "08_retain": ("retain", "validate"),
     "09_report": "report",
 }
 
@@ -51,8 +51,8 @@ def test_parameters_cell_mirrors_params_yaml(path):
         params.update(all_params[name])
     params.pop("small_dataset_transitions", None) if path.stem != "05_train" else None
     found = parameters_of(path)
-    if path.stem == "07_ablation":  # one stage per axis: the default axis and its values
-        assert found.pop("values") == all_params["ablations"][found.pop("axis")]
+    if path.stem == "07_ablation":  # one stage per axis: the axis, then every axis's values
+        assert found.pop("axis") in all_params["ablations"]
     assert found == params
 
 

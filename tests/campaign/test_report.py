@@ -5,21 +5,19 @@ import math
 import numpy as np
 import pytest
 
-from elsa_hitl.campaign.ablation import AXES
-from elsa_hitl.campaign.report import (
-    FINDINGS,
+from elsa_hitl.campaign.axes import AXES, get_axis
+from elsa_hitl.campaign.report import report_table, reproduction_report, summary
+from elsa_hitl.campaign.report_findings import FINDINGS
+from elsa_hitl.campaign.report_numbers import (
     TEXT_NUMBERS,
-    RunResults,
     band,
     bias_share_of_change,
     bias_share_of_shrinkage,
     block_correlation,
     regulariser_scale,
-    report_table,
-    reproduction_report,
-    summary,
 )
-from elsa_hitl.campaign.thesis_numbers import AXIS_VALUES, BASELINE, BASELINE_VALUES
+from elsa_hitl.campaign.results import RunResults
+from elsa_hitl.campaign.thesis_numbers import BASELINE
 from elsa_hitl.learn.opi import History
 
 
@@ -32,25 +30,25 @@ def thesis_as_run() -> RunResults:
     """A run whose metrics are exactly the thesis's reported numbers."""
     S = np.eye(10)
     h = hist([10.0, 5.0, 4.0, 3.35, 6.0, 5.5, 7.0], best=3, stop_rule="limit_cycle")
-    ablations = {axis: {v: dict(m) for v, m in AXIS_VALUES[axis].items()} for axis in AXES}
+    ablations = {a.name: {v: dict(m) for v, m in a.reported.items()} for a in AXES}
+    tau5 = get_axis("R_a_per_dim_scale").reported["1,1,5"]
     return RunResults(
         baseline={**BASELINE, "n_pseudo_transitions": 83200},
         ablations=ablations,
-        retained=dict(AXIS_VALUES["R_a_per_dim_scale"]["1,1,5"])
-        | {k: v for k, v in BASELINE.items() if k not in AXIS_VALUES["R_a_per_dim_scale"]["1,1,5"]},
+        retained=dict(tau5) | {k: v for k, v in BASELINE.items() if k not in tau5},
         decisions=[
             {
                 "axis": a,
                 "decision": "adopt" if a == "R_a_per_dim_scale" else "keep baseline",
                 "value": "1,1,5" if a == "R_a_per_dim_scale" else None,
             }
-            for a in AXES
+            for a in (axis.name for axis in AXES)
         ],
         S=S,
         history=h,
         small_history=hist([12.0, 3.82, 13.5, 4.0], best=1, stop_rule="no_progress"),
         n_small=15,
-        baseline_values=dict(BASELINE_VALUES),
+        baseline_values={a.name: a.thesis_baseline for a in AXES},
     )
 
 
@@ -64,7 +62,7 @@ def test_table_rows_line_up_with_the_thesis():
         and r["quantity"] not in {t.quantity for t in TEXT_NUMBERS}
     ]
     # every transcribed number of the thesis's tables appears once, matched to the same key
-    n_table = len(BASELINE) + sum(len(m) for by in AXIS_VALUES.values() for m in by.values())
+    n_table = len(BASELINE) + sum(len(m) for a in AXES for m in a.reported.values())
     assert len(numeric) == n_table
     for r in numeric:
         assert r["this run (simulated)"] == pytest.approx(r["thesis (real data)"]), r

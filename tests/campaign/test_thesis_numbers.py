@@ -4,15 +4,8 @@ import math
 
 import pytest
 
-from elsa_hitl.campaign.ablation import TABLE_7_1
-from elsa_hitl.campaign.thesis_numbers import (
-    AXIS_VALUES,
-    BASELINE,
-    BASELINE_VALUES,
-    flat_metrics,
-    thesis_value,
-    value_key,
-)
+from elsa_hitl.campaign.axes import AXES, AXIS_NAMES, get_axis
+from elsa_hitl.campaign.thesis_numbers import BASELINE, TABLE_8_2, flat_metrics
 
 SHARES = (
     "saturated_at_least_one",
@@ -23,30 +16,14 @@ SHARES = (
 )
 
 
-@pytest.mark.parametrize(
-    "axis, raw, key",
-    [
-        ("gamma", "0.80", "0.8"),
-        ("gamma", 0.95, "0.95"),
-        ("lambda_reg", "1e-2", "0.01"),
-        ("lambda_reg", "1e-5", "1e-05"),
-        ("lambda_reg", 10.0, "10"),
-        ("lambda_h", "0", "0"),
-        ("R_a_per_dim_scale", "1, 1, 5", "1,1,5"),
-        ("feature_weights", "inverse_variance", "inverse_variance"),
-    ],
-)
-def test_value_key_spellings(axis, raw, key):
-    assert value_key(axis, raw) == key
-
-
 def test_every_table_7_1_value_is_transcribed():
-    for axis, values in TABLE_7_1.items():
-        assert {value_key(axis, v) for v in values} == set(AXIS_VALUES[axis]), axis
+    for axis in AXES:
+        assert {axis.key(v) for v in axis.thesis_values} == set(axis.reported), axis.name
+    assert set(TABLE_8_2) == set(AXIS_NAMES)  # Table 8.2 decides every axis
 
 
 def test_transcribed_shares_are_consistent():
-    for source in [BASELINE, *(m for by in AXIS_VALUES.values() for m in by.values())]:
+    for source in [BASELINE, *(m for a in AXES for m in a.reported.values())]:
         for k in SHARES:
             if k in source:
                 assert 0.0 <= source[k] <= 1.0, (k, source[k])
@@ -62,12 +39,13 @@ def test_transcribed_shares_are_consistent():
 
 
 def test_thesis_value_reads_baseline_and_variants():
-    assert thesis_value("gamma", "0.90", "S11") == BASELINE["S11"]
-    assert thesis_value("gamma", 0.95, "S11") == 80.65
-    assert thesis_value("lambda_reg", 0.0, "cv_overfit_ratio") == BASELINE["cv_overfit_ratio"]
-    assert math.isnan(thesis_value("gamma", 0.7, "S11"))  # a value the thesis did not test
-    assert math.isnan(thesis_value("R_a_per_dim_scale", "1,3,5", "sensitivity_p95"))
-    assert set(BASELINE_VALUES) == set(TABLE_7_1)
+    gamma, lambda_reg = get_axis("gamma"), get_axis("lambda_reg")
+    assert gamma.thesis_value("0.90", "S11") == BASELINE["S11"]
+    assert gamma.thesis_value(0.95, "S11") == 80.65
+    assert lambda_reg.thesis_value(0.0, "cv_overfit_ratio") == BASELINE["cv_overfit_ratio"]
+    assert math.isnan(gamma.thesis_value(0.7, "S11"))  # a value the thesis did not test
+    assert math.isnan(get_axis("R_a_per_dim_scale").thesis_value("1,3,5", "sensitivity_p95"))
+    assert all(a.thesis_baseline for a in AXES)
 
 
 def test_flat_metrics_expands_the_action_diagonal():

@@ -1,39 +1,39 @@
-"""Figures of the ablation chapters: 8.6-8.10, C.1, E.1, F.1, F.2, G.1, G.2."""
+"""Figures of the ablation chapters: 8.6-8.10, C.1, E.1, F.1, F.2, G.1, G.2.
+
+The per-axis figures take an `AxisRun` and a title (plus options the axis registry,
+`campaign.axes`, attaches to each figure), so notebook 07 draws an axis's figures by looping
+over its registered `FigureSpec`s.
+"""
 
 from __future__ import annotations
 
-from typing import Any
-
 import numpy as np
 from matplotlib.figure import Figure
+from numpy.typing import NDArray
 
+from elsa_hitl.campaign.presets import feature_contributions
+from elsa_hitl.campaign.results import AxisRun
 from elsa_hitl.device import TUNED_PARAMETERS
 from elsa_hitl.figures.opi import mu_labels
 from elsa_hitl.figures.style import PARAM_COLORS, SIM_COLOR
 from elsa_hitl.gait.features import FEATURES
-from elsa_hitl.learn.validate import Validation
+from elsa_hitl.learn.opi import fit_normalisers
 
 
-def _configs(run: dict[str, Any]) -> list[tuple[str, Validation]]:
-    out = [("baseline", run["baseline"][1])]
-    out += [(name, result) for name, _, _, result in run["variants"]]
-    return out
-
-
-def fig_saturation_by_config(run: dict[str, Any], title: str) -> Figure:
+def fig_saturation_by_config(run: AxisRun, title: str) -> Figure:
     """Figure 8.7: saturation per parameter and at least one, per configuration."""
-    cfgs = _configs(run)
+    cfgs = run.configurations
     fig = Figure(figsize=(9.0, 4.0), layout="constrained")
     ax = fig.subplots()
     width = 0.8 / len(cfgs)
     labels = [*TUNED_PARAMETERS, ">= 1 dim"]
     x = np.arange(len(labels))
-    for i, (name, res) in enumerate(cfgs):
-        m = res.metrics
+    for i, c in enumerate(cfgs):
+        m = c.validation.metrics
         vals = [100 * m[f"saturation_{p}"] for p in TUNED_PARAMETERS] + [
             100 * m["saturated_at_least_one"]
         ]
-        ax.bar(x + (i - (len(cfgs) - 1) / 2) * width, vals, width, label=name)
+        ax.bar(x + (i - (len(cfgs) - 1) / 2) * width, vals, width, label=c.name)
     ax.set_xticks(x, labels)
     ax.set_ylabel("saturated states [%]")
     ax.set_title(title)
@@ -41,12 +41,13 @@ def fig_saturation_by_config(run: dict[str, Any], title: str) -> Figure:
     return fig
 
 
-def fig_sensitivity_cdfs(run: dict[str, Any], title: str) -> Figure:
+def fig_sensitivity_cdfs(run: AxisRun, title: str) -> Figure:
     """Figures 8.8 / F.2: sensitivity CDFs of the baseline and the variants."""
     fig = Figure(figsize=(8.0, 4.0), layout="constrained")
     ax = fig.subplots()
-    for name, res in _configs(run):
-        s = np.sort(res.sensitivity)
+    for c in run.configurations:
+        name = c.name
+        s = np.sort(c.validation.sensitivity)
         ax.plot(
             np.maximum(s, 1e-6),
             np.arange(1, s.size + 1) / s.size,
@@ -61,15 +62,15 @@ def fig_sensitivity_cdfs(run: dict[str, Any], title: str) -> Figure:
     return fig
 
 
-def fig_saturation_budget(run: dict[str, Any], title: str) -> Figure:
+def fig_saturation_budget(run: AxisRun, title: str) -> Figure:
     """Figure 8.9: saturation budget (sum over parameters) per configuration, by parameter."""
-    cfgs = _configs(run)
+    cfgs = run.configurations
     fig = Figure(figsize=(8.0, 4.0), layout="constrained")
     ax = fig.subplots()
     bottom = np.zeros(len(cfgs))
     for p in TUNED_PARAMETERS:
-        vals = np.array([100 * res.metrics[f"saturation_{p}"] for _, res in cfgs])
-        ax.bar([n for n, _ in cfgs], vals, bottom=bottom, color=PARAM_COLORS[p], label=p)
+        vals = np.array([100 * c.validation.metrics[f"saturation_{p}"] for c in cfgs])
+        ax.bar([c.name for c in cfgs], vals, bottom=bottom, color=PARAM_COLORS[p], label=p)
         bottom += vals
     ax.set_ylabel("saturation budget [% summed over parameters]")
     ax.set_title(title)
@@ -78,10 +79,13 @@ def fig_saturation_budget(run: dict[str, Any], title: str) -> Figure:
     return fig
 
 
-def fig_s_differences(run: dict[str, Any], title: str, only: list[str] | None = None) -> Figure:
-    """Figures C.1 / E.1 / 8.10: S_variant - S_baseline heatmaps on a shared colour scale."""
-    base_model = run["baseline"][0]
-    chosen = [(n, m) for n, _, m, _ in run["variants"] if only is None or n in only]
+def fig_s_differences(run: AxisRun, title: str, only: tuple[str, ...] | None = None) -> Figure:
+    """Figures C.1 / E.1 / 8.10: S_variant - S_baseline heatmaps on a shared colour scale;
+    `only`: the values (Axis.key spelling) to show, default every variant."""
+    base_model = run.baseline.model
+    chosen = [
+        (v.name, v.model) for v in run.variants if only is None or run.axis.key(v.value) in only
+    ]
     diffs = [m.S - base_model.S for _, m in chosen]
     lim = max(float(np.abs(d).max()) for d in diffs) or 1.0
     labels = mu_labels(base_model.config)
@@ -98,7 +102,9 @@ def fig_s_differences(run: dict[str, Any], title: str, only: list[str] | None = 
     return fig
 
 
-def fig_feature_contributions(before: np.ndarray, after: np.ndarray, title: str) -> Figure:
+def fig_feature_contributions(
+    before: NDArray[np.float64], after: NDArray[np.float64], title: str
+) -> Figure:
     """Figure F.1: per-feature share of the feature cost term, uniform W vs the preset."""
     fig = Figure(figsize=(8.0, 3.8), layout="constrained")
     ax = fig.subplots()
@@ -113,13 +119,26 @@ def fig_feature_contributions(before: np.ndarray, after: np.ndarray, title: str)
     return fig
 
 
-def fig_regulariser_share(run: dict[str, Any], title: str) -> Figure:
+def fig_feature_shares(run: AxisRun, title: str) -> Figure:
+    """Figure F.1 from the feature_weights axis: the shares under the baseline's weights and
+    under its (first) variant's, the inverse-variance preset, on the baseline's normalisers."""
+    config = run.baseline.model.config
+    norm = fit_normalisers(run.data, config)
+    weights = run.variants[0].model.config.feature_weights
+    return fig_feature_contributions(
+        feature_contributions(run.data, norm, config),
+        feature_contributions(run.data, norm, config, weights),
+        title,
+    )
+
+
+def fig_regulariser_share(run: AxisRun, title: str) -> Figure:
     """Figure G.1: data-fit vs Tikhonov shares of the policy-evaluation objective."""
     names, fit, reg = [], [], []
-    for name, value, model, res in run["variants"]:
-        sse = float(np.sum(np.square(res.residuals)))
-        r = float(value) * float(np.sum(np.square(model.S)))
-        names.append(name.split("=")[-1])
+    for v in run.variants:
+        sse = float(np.sum(np.square(v.validation.residuals)))
+        r = float(v.value) * float(np.sum(np.square(v.model.S)))
+        names.append(v.name.split("=")[-1])
         fit.append(sse / (sse + r))
         reg.append(r / (sse + r))
     fig = Figure(figsize=(8.0, 3.8), layout="constrained")
@@ -135,13 +154,12 @@ def fig_regulariser_share(run: dict[str, Any], title: str) -> Figure:
     return fig
 
 
-def fig_histories(run: dict[str, Any], title: str) -> Figure:
+def fig_histories(run: AxisRun, title: str) -> Figure:
     """Figure G.2: ||dS||_F histories of every configuration, S_best starred."""
     fig = Figure(figsize=(8.0, 4.0), layout="constrained")
     ax = fig.subplots()
-    for name, model in [("baseline", run["baseline"][0])] + [
-        (n, m) for n, _, m, _ in run["variants"]
-    ]:
+    for c in run.configurations:
+        name, model = c.name, c.model
         d = np.asarray(model.history.delta)
         line = ax.semilogy(np.arange(1, d.size + 1), d, lw=1.2, label=name)[0]
         ax.plot(model.history.best + 1, d[model.history.best], "*", ms=10, color=line.get_color())

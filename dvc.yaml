@@ -193,6 +193,7 @@ stages:
       - notebooks/07_ablation.ipynb
       - data/transitions
       - data/models/baseline
+      - data/metrics/baseline.json
       - data/validation/baseline.npz
       - src/elsa_hitl/campaign/axes.py
       - src/elsa_hitl/campaign/findings.py

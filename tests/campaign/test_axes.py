@@ -34,14 +34,7 @@ def test_registry_is_table_7_1():
         "lambda_h",
         "alpha",
     )
-    assert {a: len(v) for a, v in thesis_grid().items()} == {
-        "feature_weights": 1,
-        "R_a_per_dim_scale": 3,
-        "gamma": 3,
-        "lambda_reg": 7,
-        "lambda_h": 4,
-        "alpha": 4,
-    }
+    assert [len(v) for v in thesis_grid().values()] == [1, 3, 3, 7, 4, 4]  # 22 variants
     with pytest.raises(ValueError, match="unknown axis 'beta'"):
         get_axis("beta")
 

@@ -16,7 +16,7 @@ dependencies to the library code it actually runs (tests/test_dvc_deps.py checks
 | build_transitions | data/features, data/references | data/transitions/                       |
 | train             | data/transitions               | data/models/baseline/, small_dataset/   |
 | validate          | data/models/baseline           | data/metrics/baseline*, data/validation |
-| ablate            | data/models/baseline, metrics  | data/models/ablations/<axis>/, metrics  |
-| retain            | ablation metrics               | data/models/retained/, metrics          |
+| ablate            | models/baseline, validation    | data/models/ablations/<axis>/, metrics  |
+| retain            | models/baseline, metrics       | data/models/retained/, metrics          |
 | report            | metrics and models             | data/metrics/reproduction_report.csv    |
 """

@@ -3,10 +3,11 @@
 import numpy as np
 import pytest
 
-from elsa_hitl.campaign.axes import thesis_grid
-from elsa_hitl.campaign.runs import s_correlation, variants
+from elsa_hitl.campaign.axes import AXES, thesis_grid
+from elsa_hitl.campaign.runs import run_axis, s_correlation, variants
 from elsa_hitl.learn.config import OPIConfig
-from elsa_hitl.learn.opi import fit_normalisers
+from elsa_hitl.learn.opi import fit_normalisers, train
+from elsa_hitl.learn.validate import ValidationSettings, validate
 from tests.learn.test_opi import random_set
 
 
@@ -60,3 +61,21 @@ def test_s_correlation_ignores_the_bias_slot():
     B = 3.0 * A
     B[0, 0] = -100.0
     assert s_correlation(B, A) == pytest.approx(1.0)
+
+
+@pytest.mark.parametrize("axis", AXES, ids=[a.name for a in AXES])
+def test_run_axis_draws_every_registered_figure(axis):
+    """Each axis run (first and last tested value) through run_axis, then every figure the
+    registry lists for the axis, as notebook 07 draws them."""
+    from matplotlib.figure import Figure
+
+    data = random_set(np.random.default_rng(4), n_blocks=8)
+    model = train(data, OPIConfig(n_iterations=3))
+    settings = ValidationSettings(cv_folds=2, seed=0)
+    values = list(dict.fromkeys([axis.thesis_values[0], axis.thesis_values[-1]]))
+    run = run_axis(axis, values, model, validate(model, data, settings), data, settings)
+    assert [v.name for v in run.variants] == [f"{axis.name}={axis.parse(v)}" for v in values]
+    assert run.baseline.validation.metrics["S_corr_baseline"] == 1.0
+    assert all(-1 <= v.validation.metrics["S_corr_baseline"] <= 1 for v in run.variants)
+    for spec in axis.figures:
+        assert isinstance(spec.render(run), Figure), spec.figure

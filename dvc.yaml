@@ -126,7 +126,7 @@ stages:
     cmd: mkdir -p book/executed data/models && papermill --log-level WARNING notebooks/05_train.ipynb
       book/executed/05_train.ipynb -p gamma ${train.gamma} -p n_iterations ${train.n_iterations} -p tol
       ${train.tol} -p lambda_h ${train.lambda_h} -p alpha ${train.alpha} -p feature_weights '${train.feature_weights}'
-      -p R_a_per_dim_scale "${train.R_a_per_dim_scale}" -p sdp_eps ${train.sdp_eps} -p lambda_reg ${train.lambda_reg}
+      -p R_a_per_dim_scale '${train.R_a_per_dim_scale}' -p sdp_eps ${train.sdp_eps} -p lambda_reg ${train.lambda_reg}
       -p cost_shift_margin ${train.cost_shift_margin} -p use_bias ${train.use_bias} -p reward_on '${train.reward_on}'
       -p state_scaling '${train.state_scaling}' -p small_dataset_transitions ${train.small_dataset_transitions}
       && python -m elsa_hitl.nbclean book/executed/05_train.ipynb

@@ -43,3 +43,22 @@ def test_closure_follows_imports_through_the_library():
 def test_book_depends_on_its_local_extension():
     book = yaml.safe_load((ROOT / "dvc.yaml").read_text())["stages"]["book"]
     assert {"book/_ext/elsa_book.py", "book/_config.yml", "book/_toc.yml"} <= set(book["deps"])
+
+
+def test_parameters_reach_papermill_unexpanded_by_the_shell():
+    """Every interpolated parameter that can hold text is single-quoted in a stage command,
+    so a path such as /data/lab$1/P03 reaches papermill as written."""
+    import subprocess
+
+    params = yaml.safe_load((ROOT / "params.yaml").read_text())
+    for name, stage in yaml.safe_load((ROOT / "dvc.yaml").read_text())["stages"].items():
+        cmd = stage.get("do", stage)["cmd"]
+        for quote, ref in re.findall(r"(['\"]?)\$\{([\w.]+)\}", cmd):
+            section, _, key = ref.partition(".")
+            value = params.get(section, {}).get(key) if key else None
+            if isinstance(value, str) or ref == "item":
+                assert quote == "'", f"dvc.yaml stage {name!r}: ${{{ref}}} is not single-quoted"
+    echoed = subprocess.run(
+        ["bash", "-c", "printf %s '/data/lab$1/P03'"], capture_output=True, text=True, check=True
+    ).stdout
+    assert echoed == "/data/lab$1/P03"

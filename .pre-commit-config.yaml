@@ -27,7 +27,7 @@ repos:
         files: ^src/
       - id: dvc-deps
         name: dvc.yaml library deps match the code
-        entry: .venv/bin/python scripts/sync_dvc_deps.py --check
+        entry: .venv/bin/python scripts/sync_pipeline.py --check
         language: system
         pass_filenames: false
         files: ^(src/|notebooks/|dvc\.yaml)

@@ -36,7 +36,7 @@ lint: $(STAMP)  ## ruff (lint + format check), mypy --strict, import contracts, 
 	$(BIN)/ruff format --check src tests scripts benchmarks
 	$(BIN)/mypy
 	$(BIN)/lint-imports
-	$(BIN)/python scripts/sync_dvc_deps.py --check
+	$(BIN)/python scripts/sync_pipeline.py --check
 
 format: $(STAMP)  ## apply ruff's fixes and formatting
 	$(BIN)/ruff check --fix src tests scripts benchmarks

@@ -18,18 +18,18 @@ parts:
       - file: executed/06_validate
   - caption: Ablations
     chapters:
-      - file: executed/07_ablation_R_a_per_dim_scale
-        title: "Ablation: action-cost rescaling R_a"
-      - file: executed/07_ablation_lambda_h
-        title: "Ablation: human feedback weight lambda_h"
-      - file: executed/07_ablation_alpha
-        title: "Ablation: comfort/assistance balance alpha"
-      - file: executed/07_ablation_gamma
-        title: "Ablation: discount factor gamma"
       - file: executed/07_ablation_feature_weights
-        title: "Ablation: feature weights W"
+        title: "Ablation: Feature weights W"
+      - file: executed/07_ablation_R_a_per_dim_scale
+        title: "Ablation: Action-cost rescaling R_a"
+      - file: executed/07_ablation_gamma
+        title: "Ablation: Discount factor gamma"
       - file: executed/07_ablation_lambda_reg
         title: "Ablation: Tikhonov regularisation lambda_reg"
+      - file: executed/07_ablation_lambda_h
+        title: "Ablation: Human/prosthesis balance lambda_h"
+      - file: executed/07_ablation_alpha
+        title: "Ablation: Comfort/assistance balance alpha"
       - file: executed/08_retain
   - caption: Reproduction
     chapters:

@@ -8,7 +8,7 @@ import yaml
 
 from tests.conftest import ROOT, load_script
 
-sync = load_script("sync_dvc_deps")
+sync = load_script("sync_pipeline")
 
 
 def stages():
@@ -28,7 +28,7 @@ def test_stage_depends_on_the_code_it_runs(name, notebook, deps):
     needed = sync.library_deps(notebook)
     assert sorted(deps) == needed, (
         f"dvc.yaml stage {name!r}: missing {sorted(set(needed) - set(deps))}, "
-        f"stale {sorted(set(deps) - set(needed))}; run python scripts/sync_dvc_deps.py"
+        f"stale {sorted(set(deps) - set(needed))}; run python scripts/sync_pipeline.py"
     )
 
 
@@ -62,3 +62,30 @@ def test_parameters_reach_papermill_unexpanded_by_the_shell():
         ["bash", "-c", "printf %s '/data/lab$1/P03'"], capture_output=True, text=True, check=True
     ).stdout
     assert echoed == "/data/lab$1/P03"
+
+
+def test_dvc_yaml_and_toc_are_what_the_code_derives():
+    assert sync.main(["--check"]) == 0
+
+
+def test_axis_entries_follow_the_registry():
+    names = ["gamma", "alpha"]
+    deps = ["notebooks/08_retain.ipynb", "data/metrics/ablations/alpha.json", "data/transitions"]
+    assert sync.axis_deps(deps, names) == [
+        "notebooks/08_retain.ipynb",
+        "data/metrics/ablations/gamma.json",
+        "data/metrics/ablations/alpha.json",
+        "data/transitions",
+    ]
+    text = (
+        "parts:\n  - caption: Ablations\n    chapters:\n"
+        '      - file: executed/07_ablation_old\n        title: "Old"\n'
+        "      - file: executed/08_retain\n"
+    )
+    assert sync.toc(text, [("gamma", "G"), ("alpha", "A")]).splitlines()[3:8] == [
+        "      - file: executed/07_ablation_gamma",
+        '        title: "G"',
+        "      - file: executed/07_ablation_alpha",
+        '        title: "A"',
+        "      - file: executed/08_retain",
+    ]

@@ -6,7 +6,7 @@ params.yaml) to its `run_<stage>`, then narrates and draws what it returns; noth
 the project reads or writes a stage's files. Every function takes `root` (default: the project
 the user runs in, `paths.project_root()`), writes only below its own declared outputs, and can
 be called without papermill (tests do). One module per stage keeps each stage's DVC
-dependencies to the library code it actually runs (tests/test_dvc_deps.py checks them).
+dependencies to the library code it actually runs (tests/test_dvc_yaml.py checks them).
 
 | stage             | reads                          | writes                                  |
 |-------------------|--------------------------------|-----------------------------------------|

@@ -1,12 +1,16 @@
-"""Rewrite the library dependencies of every notebook stage in dvc.yaml from the code it runs.
+"""Write what dvc.yaml and book/_toc.yml derive from the code, so nothing is kept by hand twice.
 
-A stage's `src/` deps are exactly the library modules its notebook imports, directly or
-through other library modules (static import closure), plus the package resources those
-modules read. Other deps (notebooks, data, book files) are kept as written. Run it after
-changing imports; tests/test_dvc_deps.py fails while dvc.yaml and the code disagree.
+1. A stage's `src/` deps are exactly the library modules its notebook imports, directly or
+   through other library modules (static import closure), plus the package resources those
+   modules read.
+2. The per-axis entries (each axis's metrics, model folder and executed notebook in the deps
+   of `retain`, `report` and `book`; the Ablations part of the book's table of contents) come
+   from the one registry of axes, `elsa_hitl.campaign.axes.AXES`.
+Other entries (notebooks, data, book files) are kept as written. Run it after changing
+imports or axes; tests/test_dvc_yaml.py and `make lint` fail while the files disagree.
 
-    python scripts/sync_dvc_deps.py          # rewrite dvc.yaml
-    python scripts/sync_dvc_deps.py --check  # exit 1 if dvc.yaml is out of date
+    python scripts/sync_pipeline.py          # rewrite dvc.yaml and book/_toc.yml
+    python scripts/sync_pipeline.py --check  # exit 1 if either is out of date
 """
 
 from __future__ import annotations
@@ -94,7 +98,61 @@ def library_deps(notebook: Path) -> list[str]:
     return sorted(str(p.relative_to(ROOT)) for p in files | resources)
 
 
+AXIS_DEP = re.compile(
+    r"^(data/metrics/ablations/\w+\.json|data/models/ablations/\w+|"
+    r"book/executed/07_ablation_\w+\.ipynb)$"
+)
+
+
+def axis_names() -> list[str]:
+    sys.path.insert(0, str(ROOT / "src"))
+    from elsa_hitl.campaign.axes import AXES
+
+    return [a.name for a in AXES]
+
+
+def axis_deps(deps: list[str], names: list[str]) -> list[str]:
+    """deps with the per-axis entries rewritten from the registry, in registry order, where
+    the first per-axis entry of each kind stood."""
+    kinds = (
+        ("data/metrics/ablations/", "data/metrics/ablations/{}.json"),
+        ("data/models/ablations/", "data/models/ablations/{}"),
+        ("book/executed/07_ablation_", "book/executed/07_ablation_{}.ipynb"),
+    )
+    out: list[str] = []
+    for dep in deps:
+        if not AXIS_DEP.match(str(dep)):
+            out.append(dep)
+            continue
+        prefix, pattern = next(k for k in kinds if str(dep).startswith(k[0]))
+        if not any(str(d).startswith(prefix) for d in out):
+            out += [pattern.format(n) for n in names]
+    return out
+
+
+def toc(text: str, titles: list[tuple[str, str]]) -> str:
+    """book/_toc.yml with the Ablations part's axis chapters rewritten from the registry."""
+    lines = text.splitlines()
+    start = next(i for i, line in enumerate(lines) if "executed/07_ablation_" in line)
+    stop = start
+    while stop < len(lines) and (
+        "executed/07_ablation_" in lines[stop] or lines[stop].strip().startswith("title:")
+    ):
+        stop += 1
+    indent = lines[start][: len(lines[start]) - len(lines[start].lstrip())]
+    chapters = [
+        line
+        for name, title in titles
+        for line in (f"{indent}- file: executed/07_ablation_{name}", f'{indent}  title: "{title}"')
+    ]
+    return "\n".join(lines[:start] + chapters + lines[stop:]) + "\n"
+
+
 def synced(dvc: dict) -> dict:
+    names = axis_names()
+    for stage in dvc["stages"].values():
+        body = stage.get("do", stage)
+        body["deps"] = axis_deps(body.get("deps", []), names)
     for stage in dvc["stages"].values():
         body = stage.get("do", stage)
         nb = re.search(r"notebooks/\S+\.ipynb", body["cmd"])
@@ -113,17 +171,25 @@ def main(argv: list[str] | None = None) -> int:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--check", action="store_true", help="only report whether dvc.yaml is current")
     args = ap.parse_args(argv)
-    path = ROOT / "dvc.yaml"
-    current = path.read_text()
-    new = render(synced(yaml.safe_load(current)))
-    if args.check:
+    from elsa_hitl.campaign.axes import AXES
+
+    titles = [(a.name, f"Ablation: {a.title}") for a in AXES]
+    files = {
+        ROOT / "dvc.yaml": lambda text: render(synced(yaml.safe_load(text))),
+        ROOT / "book" / "_toc.yml": lambda text: toc(text, titles),
+    }
+    stale = []
+    for path, derive in files.items():
+        current = path.read_text()
+        new = derive(current)
         if new != current:
-            print("dvc.yaml: library deps out of date; run python scripts/sync_dvc_deps.py")
-            return 1
-        return 0
-    if new != current:
-        path.write_text(new)
-        print("dvc.yaml: library deps rewritten")
+            stale.append(path.relative_to(ROOT))
+            if not args.check:
+                path.write_text(new)
+                print(f"{path.relative_to(ROOT)}: rewritten from the code")
+    if args.check and stale:
+        print(f"{', '.join(map(str, stale))} out of date; run python scripts/sync_pipeline.py")
+        return 1
     return 0
 
 

@@ -227,3 +227,15 @@ def test_left_out_and_dominant_blocks_are_named(project, tmp_path):
     )
     assert result.notes == messages
     assert 2 not in result.data.block.tolist()
+
+
+@pytest.mark.parametrize("bad", ["../victim", "lab/P03", "", ".hidden"])
+def test_acquire_refuses_an_unsafe_participant_id_before_writing(tmp_path, bad):
+    (tmp_path / "victim").mkdir()
+    (tmp_path / "victim" / "keep.txt").write_text("x")
+    root = tmp_path / "proj"
+    (root / "data" / "raw" / "VP01").mkdir(parents=True)
+    with pytest.raises(ValueError, match="acquire.participant_id"):
+        run_acquire(**(ACQUIRE | {"participant_id": bad}), root=root, progress=False)
+    assert (tmp_path / "victim" / "keep.txt").read_text() == "x"
+    assert (root / "data" / "raw" / "VP01").is_dir()  # nothing deleted either

@@ -43,6 +43,11 @@ def run_acquire(
     """
     out_root = data_root(root) / "raw"
     if source == "virtual":
+        if not PARTICIPANT_ID.fullmatch(participant_id):
+            raise ValueError(
+                f"acquire.participant_id {participant_id!r}: must be 1-64 letters, digits, '_' "
+                "or '-', starting with a letter or digit (it names the folder data/raw/<id>/)"
+            )
         config = virtual_config(
             participant_id=participant_id,
             seed=seed,

@@ -235,7 +235,7 @@ def test_acquire_refuses_an_unsafe_participant_id_before_writing(tmp_path, bad):
     (tmp_path / "victim" / "keep.txt").write_text("x")
     root = tmp_path / "proj"
     (root / "data" / "raw" / "VP01").mkdir(parents=True)
-    with pytest.raises(ValueError, match="acquire.participant_id"):
+    with pytest.raises(ValueError, match=r"acquire\.participant_id"):
         run_acquire(**(ACQUIRE | {"participant_id": bad}), root=root, progress=False)
     assert (tmp_path / "victim" / "keep.txt").read_text() == "x"
     assert (root / "data" / "raw" / "VP01").is_dir()  # nothing deleted either

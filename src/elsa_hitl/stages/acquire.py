@@ -7,7 +7,7 @@ import shutil
 from pathlib import Path
 from typing import Any, NamedTuple
 
-from elsa_hitl.rawdata import RawSession, canonical_copy, read_raw
+from elsa_hitl.rawdata import PARTICIPANT_ID, RawSession, canonical_copy, read_raw
 from elsa_hitl.sim.recording import acquire_virtual, virtual_config, write_report
 from elsa_hitl.stages.common import (
     data_root,

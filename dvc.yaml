@@ -13,7 +13,12 @@ stages:
     - src/elsa_hitl/figures/style.py
     - src/elsa_hitl/healthy.py
     - src/elsa_hitl/paths.py
-    - src/elsa_hitl/rawdata.py
+    - src/elsa_hitl/rawdata/__init__.py
+    - src/elsa_hitl/rawdata/contract.py
+    - src/elsa_hitl/rawdata/csvfiles.py
+    - src/elsa_hitl/rawdata/read.py
+    - src/elsa_hitl/rawdata/validate.py
+    - src/elsa_hitl/rawdata/write.py
     - src/elsa_hitl/resources/ankle_torque_quesada2016_falisse.csv
     - src/elsa_hitl/resources/healthy_ankle_moreira2021_P1_1kmh.csv
     - src/elsa_hitl/sim/ankle_model.py
@@ -51,7 +56,12 @@ stages:
     - src/elsa_hitl/gait/references.py
     - src/elsa_hitl/healthy.py
     - src/elsa_hitl/paths.py
-    - src/elsa_hitl/rawdata.py
+    - src/elsa_hitl/rawdata/__init__.py
+    - src/elsa_hitl/rawdata/contract.py
+    - src/elsa_hitl/rawdata/csvfiles.py
+    - src/elsa_hitl/rawdata/read.py
+    - src/elsa_hitl/rawdata/validate.py
+    - src/elsa_hitl/rawdata/write.py
     - src/elsa_hitl/resources/ankle_torque_quesada2016_falisse.csv
     - src/elsa_hitl/resources/healthy_ankle_moreira2021_P1_1kmh.csv
     - src/elsa_hitl/resources/references_moreira2021_P1.csv
@@ -80,7 +90,12 @@ stages:
     - src/elsa_hitl/gait/references.py
     - src/elsa_hitl/healthy.py
     - src/elsa_hitl/paths.py
-    - src/elsa_hitl/rawdata.py
+    - src/elsa_hitl/rawdata/__init__.py
+    - src/elsa_hitl/rawdata/contract.py
+    - src/elsa_hitl/rawdata/csvfiles.py
+    - src/elsa_hitl/rawdata/read.py
+    - src/elsa_hitl/rawdata/validate.py
+    - src/elsa_hitl/rawdata/write.py
     - src/elsa_hitl/resources/ankle_torque_quesada2016_falisse.csv
     - src/elsa_hitl/resources/healthy_ankle_moreira2021_P1_1kmh.csv
     - src/elsa_hitl/resources/references_moreira2021_P1.csv

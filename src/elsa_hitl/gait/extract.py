@@ -27,11 +27,15 @@ from dataclasses import dataclass, field
 
 import numpy as np
 import pandas as pd
+from numpy.typing import NDArray
 from tqdm import tqdm
 
 from elsa_hitl.device import TUNED_PARAMETERS
 from elsa_hitl.gait.events import (
+    CycleEvents,
     EventSettings,
+    FloatArray,
+    HeelStrikes,
     cycle_events,
     heel_strikes,
     lowpass,
@@ -80,10 +84,32 @@ class ExtractSettings:
     reliability: ReliabilitySettings = field(default_factory=ReliabilitySettings)
 
 
-def _block_cycles(
-    table: pd.DataFrame, block: int, settings: ExtractSettings
-) -> list[dict[str, object]]:
-    ev = settings.events
+@dataclass(frozen=True)
+class _BlockSignals:
+    """One block's channels, raw and filtered; every array has shape (n_samples,)."""
+
+    t: FloatArray
+    """Time [s]."""
+    fsm: FloatArray
+    """State codes (NaN = empty)."""
+    angle_raw: FloatArray
+    """Ankle angle as recorded [deg]."""
+    torque_raw: FloatArray
+    """Ankle torque as recorded [N m]."""
+    angle: FloatArray
+    """Angle low-passed at `angle_cutoff_hz` [deg]."""
+    torque: FloatArray
+    """Torque low-passed at `torque_cutoff_hz` [N m]."""
+    angle_f1: FloatArray
+    """Angle low-passed at `f1_cutoff_hz` (the angle the events and features use) [deg]."""
+    vel: FloatArray
+    """Ankle velocity [deg/s]: the recorded one low-passed, or derived from `angle`."""
+    empty: NDArray[np.bool_]
+    """Samples where the raw angle, raw torque, state or velocity is empty."""
+
+
+def _block_signals(table: pd.DataFrame, ev: EventSettings) -> _BlockSignals:
+    """The block's channels filtered as the event detection needs them."""
     t = table["t_s"].to_numpy(float)
     fs = 1.0 / float(np.median(np.diff(t)))
     fsm = table["fsm_state"].to_numpy(dtype=float, na_value=np.nan)
@@ -102,69 +128,103 @@ def _block_cycles(
         )
     else:
         vel = velocity_from_angle(angle, fs)
-    hs = heel_strikes(t, fsm, torque, ev)
+    empty = np.isnan(np.column_stack([angle_raw, torque_raw, fsm, vel])).any(axis=1)
+    return _BlockSignals(t, fsm, angle_raw, torque_raw, angle, torque, angle_f1, vel, empty)
+
+
+def _cycle_row(
+    s: _BlockSignals, hs: HeelStrikes, block: int, c: int, e: CycleEvents
+) -> dict[str, object]:
+    """Event times and features f1-f6 of cycle c (NaN features when an event is missing)."""
+    t = s.t
+    a, b = int(hs.index[c]), int(hs.index[c + 1])
+    row: dict[str, object] = {
+        "block": block,
+        "cycle": c,
+        "t_hs": t[a],
+        "t_mpa": t[e.mpa] if e.mpa >= 0 else np.nan,
+        "t_po_start": t[e.po_start] if e.po_start >= 0 else np.nan,
+        "t_po_end": t[e.po_end] if e.po_end >= 0 else np.nan,
+        "t_toe_off": t[min(e.toe_off, len(t) - 1)],
+        "stride_s": t[b] - t[a],
+        "hs_source": str(hs.source[c]),
+        "po_start_source": e.po_start_source,
+    }
+    feats = (
+        cycle_features(t, s.angle_f1, s.vel, s.torque, a, e.mpa, e.po_start, e.po_end)
+        if _events_found(e)
+        else dict.fromkeys(FEATURES, np.nan)
+    )
+    row.update(feats)
+    return row
+
+
+def _events_found(e: CycleEvents) -> bool:
+    """Whether maximal plantarflexion, push-off start and push-off end were all found."""
+    return min(e.mpa, e.po_start, e.po_end) >= 0
+
+
+def _reject_reason(
+    s: _BlockSignals, hs: HeelStrikes, c: int, e: CycleEvents, settings: ReliabilitySettings
+) -> str:
+    """The first reason (module docstring order, before the stride and outlier screens) that
+    rejects cycle c, or '' when it passes."""
+    a, b = int(hs.index[c]), int(hs.index[c + 1])
+    if s.empty[max(a - 3, 0) : b].any():  # also a heel strike found just after a gap
+        return "dropout"
+    if not hs.stance:
+        return "no_loading"
+    stance_states = np.isin(s.fsm[a:b], (1, 2, 3))
+    if hs.source[c] == "signal" and hs.state_trusted and not stance_states.any():
+        return "missed_heel_strike"
+    if ((hs.spurious > a) & (hs.spurious < b)).any():
+        return "double_heel_strike"
+    if not _events_found(e):
+        return "missing_events"
+    if not (a < e.mpa < e.po_start < e.po_end <= b):
+        return "events_out_of_order"
+    torque, vel = s.torque, s.vel
+    win = torque[e.po_start : e.po_end + 1] * np.deg2rad(-vel[e.po_start : e.po_end + 1])
+    stance_tau = torque[a : e.toe_off]
+    if (
+        win.max() <= 0
+        or np.nanstd(stance_tau) < settings.min_torque_sd_nm
+        or np.nanmax(np.abs(torque[a:b])) > settings.max_abs_torque_nm
+    ):
+        return "reconstruction_failure"
+    return ""
+
+
+def _no_cycle_row(block: int, hs: HeelStrikes) -> dict[str, object]:
+    """The one row of a block without a complete cycle (the block must not vanish from
+    cycles.parquet): cycle 0, no events, `no_cycles` or `no_loading`."""
+    return {
+        "block": block,
+        "cycle": 0,
+        **dict.fromkeys(("t_hs", "t_mpa", "t_po_start", "t_po_end", "t_toe_off"), np.nan),
+        "stride_s": np.nan,
+        "hs_source": "none",
+        "po_start_source": "none",
+        **dict.fromkeys(FEATURES, np.nan),
+        "reject_reason": "no_cycles" if hs.stance else "no_loading",
+    }
+
+
+def _block_cycles(
+    table: pd.DataFrame, block: int, settings: ExtractSettings
+) -> list[dict[str, object]]:
+    """One row per cycle of a block (heel strike to heel strike), before the screens."""
+    s = _block_signals(table, settings.events)
+    hs = heel_strikes(s.t, s.fsm, s.torque, settings.events)
     rows: list[dict[str, object]] = []
-    signals = np.column_stack([angle_raw, torque_raw, fsm, vel])
     for c in range(hs.index.size - 1):
         a, b = int(hs.index[c]), int(hs.index[c + 1])
-        e = cycle_events(a, b, angle_f1, torque, vel, fsm, hs.stance, hs.state_trusted)
-        row: dict[str, object] = {
-            "block": block,
-            "cycle": c,
-            "t_hs": t[a],
-            "t_mpa": t[e.mpa] if e.mpa >= 0 else np.nan,
-            "t_po_start": t[e.po_start] if e.po_start >= 0 else np.nan,
-            "t_po_end": t[e.po_end] if e.po_end >= 0 else np.nan,
-            "t_toe_off": t[min(e.toe_off, len(t) - 1)],
-            "stride_s": t[b] - t[a],
-            "hs_source": str(hs.source[c]),
-            "po_start_source": e.po_start_source,
-        }
-        found = min(e.mpa, e.po_start, e.po_end) >= 0
-        feats = (
-            cycle_features(t, angle_f1, vel, torque, a, e.mpa, e.po_start, e.po_end)
-            if found
-            else dict.fromkeys(FEATURES, np.nan)
-        )
-        row.update(feats)
-        reason = ""
-        seg_fsm = fsm[a:b]
-        stance_states = np.isin(seg_fsm, (1, 2, 3))
-        if np.isnan(signals[max(a - 3, 0) : b]).any():  # also a heel strike found just after a gap
-            reason = "dropout"
-        elif not hs.stance:
-            reason = "no_loading"
-        elif hs.source[c] == "signal" and hs.state_trusted and not stance_states.any():
-            reason = "missed_heel_strike"
-        elif ((hs.spurious > a) & (hs.spurious < b)).any():
-            reason = "double_heel_strike"
-        elif not found:
-            reason = "missing_events"
-        elif not (a < e.mpa < e.po_start < e.po_end <= b):
-            reason = "events_out_of_order"
-        else:
-            win = torque[e.po_start : e.po_end + 1] * np.deg2rad(-vel[e.po_start : e.po_end + 1])
-            stance_tau = torque[a : e.toe_off]
-            if (
-                win.max() <= 0
-                or np.nanstd(stance_tau) < settings.reliability.min_torque_sd_nm
-                or np.nanmax(np.abs(torque[a:b])) > settings.reliability.max_abs_torque_nm
-            ):
-                reason = "reconstruction_failure"
-        row["reject_reason"] = reason
+        e = cycle_events(a, b, s.angle_f1, s.torque, s.vel, s.fsm, hs.stance, hs.state_trusted)
+        row = _cycle_row(s, hs, block, c, e)
+        row["reject_reason"] = _reject_reason(s, hs, c, e, settings.reliability)
         rows.append(row)
-    if not rows:  # the block must not vanish from cycles.parquet: one row says why
-        empty: dict[str, object] = {
-            "block": block,
-            "cycle": 0,
-            **dict.fromkeys(("t_hs", "t_mpa", "t_po_start", "t_po_end", "t_toe_off"), np.nan),
-            "stride_s": np.nan,
-            "hs_source": "none",
-            "po_start_source": "none",
-            **dict.fromkeys(FEATURES, np.nan),
-            "reject_reason": "no_cycles" if hs.stance else "no_loading",
-        }
-        rows.append(empty)
+    if not rows:
+        rows.append(_no_cycle_row(block, hs))
     return rows
 
 

@@ -19,7 +19,7 @@ from elsa_hitl.sim.recording import (
     virtual_config,
 )
 
-TINY = {"n_blocks": 3, "cycles_per_block": 6, "rated_cycles": 3}
+TINY = {"n_blocks": 2, "cycles_per_block": 6, "rated_cycles": 3}
 
 
 def _diff(a, b, path=""):
@@ -86,6 +86,13 @@ def test_negative_corruption_scale_is_rejected_with_the_field_named():
         virtual_config(corruption_scale=-0.5)
 
 
+@pytest.mark.parametrize("scale", [float("nan"), float("inf")])
+def test_a_corruption_scale_that_is_not_a_finite_number_is_rejected(scale):
+    # NaN rates would compare False with every draw: silently clean data
+    with pytest.raises(ValueError, match=r"acquire\.corruption_scale must be a finite number"):
+        virtual_config(corruption_scale=scale)
+
+
 def test_rated_cycles_beyond_cycles_per_block_is_rejected_with_the_fields_named():
     with pytest.raises(ValueError, match=r"acquire\.rated_cycles \(11\).*cycles_per_block \(10\)"):
         virtual_config(cycles_per_block=10, rated_cycles=11)
@@ -115,11 +122,11 @@ def test_acquire_virtual_writes_a_folder_read_raw_accepts(acquired):
     assert raw.folder == folder
     again = read_raw(folder)
     assert again.participant.id == "VP01" and again.participant.mass_kg == 75.0
-    assert len(again.telemetry) == 3
-    assert again.blocks["block"].tolist() == [0, 1, 2]
-    for k in range(3):
+    assert len(again.telemetry) == 2
+    assert again.blocks["block"].tolist() == [0, 1]
+    for k in range(2):
         assert (folder / block_file_name(k)).is_file()
-    assert report["n_blocks"] == 3
+    assert report["n_blocks"] == 2
     assert report["n_samples"] == sum(len(t) for t in again.telemetry)
     assert report["seed"] == VirtualParticipantConfig().seed
     assert json.loads((folder / REPORT).read_text()) == report
@@ -133,9 +140,9 @@ def test_truth_blocks_carry_the_parameters_and_ratings_of_blocks_csv(acquired):
     cols = ["block", *TUNED_PARAMETERS, "comfort", "assistance"]
     pd.testing.assert_frame_equal(truth[cols], blocks[cols], check_dtype=False)
     cycles = load_truth_cycles(folder)
-    assert cycles["block"].value_counts().sort_index().tolist() == [6, 6, 6]
+    assert cycles["block"].value_counts().sort_index().tolist() == [6, 6]
     latent = json.loads((folder / "truth" / "latent.json").read_text())
-    assert latent["protocol"]["n_blocks"] == 3
+    assert latent["protocol"]["n_blocks"] == 2
 
 
 def _files(folder):
@@ -158,9 +165,9 @@ def test_zero_corruption_gives_no_corrupted_cycles_and_an_old_folder_is_replaced
     stale = tmp_path / "VP01" / "block_099.csv"
     stale.parent.mkdir(parents=True)
     stale.write_text("old\n")
-    cfg = virtual_config(n_blocks=2, cycles_per_block=10, rated_cycles=3, corruption_scale=0.0)
+    cfg = virtual_config(n_blocks=2, cycles_per_block=6, rated_cycles=3, corruption_scale=0.0)
     raw, report = acquire_virtual(cfg, tmp_path, progress=False)
     assert not stale.exists()
     assert len(raw.telemetry) == 2
-    assert report["corrupted_cycles"] == {"none": 20}
+    assert report["corrupted_cycles"] == {"none": 12}
     assert not any(np.isnan(t["ankle_angle_deg"].to_numpy(float)).any() for t in raw.telemetry)

@@ -8,6 +8,7 @@ from __future__ import annotations
 
 import dataclasses
 import json
+import math
 import shutil
 from pathlib import Path
 from typing import Any, TypeVar
@@ -46,8 +47,10 @@ def virtual_config(
     defaults live; params.yaml mirrors them (tests/sim/test_recording.py checks).
     `corruption_scale` multiplies the default rates of corrupted cycles (0 gives clean data).
     """
-    if corruption_scale < 0:
-        raise ValueError(f"acquire.corruption_scale must be >= 0, got {corruption_scale}")
+    if not 0 <= corruption_scale < math.inf:  # NaN would silently give clean data
+        raise ValueError(
+            f"acquire.corruption_scale must be a finite number >= 0, got {corruption_scale}"
+        )
     base = VirtualParticipantConfig()
     protocol = _replace(
         base.protocol,

@@ -72,6 +72,13 @@ def test_normalised_cycles_known_shapes():
     assert only["angle"].shape == (1, 51) and only["block"].tolist() == [1]
 
 
+def test_normalised_cycles_without_clean_cycles_keep_their_shape():
+    table = block_table([10], [40]).iloc[:-2]  # no closing heel strike: no whole cycle
+    c = acquire.normalised_cycles(raw_session([table]))
+    assert c["angle"].shape == (0, 101) and c["torque_per_kg"].shape == (0, 101)
+    assert c["block"].shape == (0,)
+
+
 def _healthy():
     pct = np.arange(101.0)
     return pd.DataFrame(

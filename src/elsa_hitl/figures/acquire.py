@@ -95,9 +95,9 @@ def normalised_cycles(
             blk.append(k)
     return {
         "percent": pct,
-        "angle": np.array(ang),
-        "torque_per_kg": np.array(tq),
-        "block": np.array(blk),
+        "angle": np.array(ang).reshape(-1, n_points),
+        "torque_per_kg": np.array(tq).reshape(-1, n_points),
+        "block": np.array(blk, dtype=int),
     }
 
 

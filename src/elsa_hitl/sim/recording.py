@@ -44,7 +44,7 @@ def virtual_config(
 
     Every argument left out (None) keeps the documented default of its dataclass field
     (VirtualParticipantConfig, GaitConfig, SensorModel, ProtocolConfig), the one place the
-    defaults live; params.yaml mirrors them (tests/sim/test_recording.py checks).
+    defaults live; params.yaml mirrors them (tests/test_defaults.py checks).
     `corruption_scale` multiplies the default rates of corrupted cycles (0 gives clean data).
     """
     if not 0 <= corruption_scale < math.inf:  # NaN would silently give clean data

@@ -117,6 +117,9 @@ class CycleInputs:
     """Body mass [kg]."""
     missed_hs: NDArray[np.bool_]
     """True where the controller misses this heel strike and stays in swing mode."""
+    l_heel: FloatArray | None = None
+    """Per-cycle heel lever overriding `BodyModel.l_heel` [m] (cycles of several participants
+    integrated in one call); None uses the body model's."""
 
 
 @dataclass(frozen=True)
@@ -197,6 +200,7 @@ def simulate_cycles(
     kb, bb = bod.body_stiffness, bod.body_damping
     k_conv = 1.0 / RAD_PER_DEG  # from rad to deg in the heel-off dynamics
     n_stance_max = int(np.ceil(t_stance.max() / dt)) + 1
+    l_heel = bod.l_heel if inputs.l_heel is None else inputs.l_heel
 
     def progression(u: FloatArray) -> FloatArray:
         base = np.interp(np.clip(u, 0.0, 1.0), shapes.u, shapes.progression)
@@ -220,7 +224,7 @@ def simulate_cycles(
 
         # heel rocker (FSM 1): quasi-static Eq. 3.1 against the heel-lever moment
         kp, dp = ctl.k_plant, inputs.d_plant
-        lever = bod.l_heel * np.clip(1.0 - u / shapes.u_cop_at_ankle, 0.0, 1.0)
+        lever = l_heel * np.clip(1.0 - u / shapes.u_cop_at_ankle, 0.0, 1.0)
         m_heel = -w * m * GRAVITY * lever
         th_h = (m_heel + kp * ctl.theta_eq + dp * th / dt) / (kp + dp / dt)
         lands = ~foot_flat & (th_h <= phi)
@@ -275,7 +279,7 @@ def simulate_cycles(
         new_om = np.where(free, om_o, (new_th - th) / dt)
 
         # missed heel strike: the swing controller holds position against the rolling load
-        x_cop = -bod.l_heel + (bod.l_heel + bod.l_fore) * np.clip(u, 0.0, 1.0)
+        x_cop = -l_heel + (l_heel + bod.l_fore) * np.clip(u, 0.0, 1.0)
         m_pass = w * m * GRAVITY * x_cop
         th_hold = inputs.theta_hs + m_pass / bod.hold_stiffness
         new_th = np.where(hold, th_hold, new_th)

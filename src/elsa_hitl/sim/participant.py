@@ -17,14 +17,21 @@ from typing import Any
 
 import numpy as np
 import pandas as pd
-from numpy.typing import NDArray
+from numpy.typing import ArrayLike, NDArray
 from tqdm import tqdm
 
 from elsa_hitl.device import TABLE_5_2, TUNED_PARAMETERS, Actuator, FixedController
 from elsa_hitl.healthy import StanceShapes, bundled_healthy_curves, stance_shapes
 from elsa_hitl.sim.ankle_model import BodyModel, CycleInputs, CycleTrajectories, simulate_cycles
 from elsa_hitl.sim.protocol import ProtocolConfig, random_schedule
-from elsa_hitl.sim.ratings import FeltGait, Preference, RatingScale, noise_free_scores, rate
+from elsa_hitl.sim.ratings import (
+    FeltGait,
+    Preference,
+    RatingScale,
+    noise_free_scores,
+    rate,
+    rate_block,
+)
 
 FloatArray = NDArray[np.float64]
 
@@ -264,100 +271,209 @@ def _sample_block(
     return out[0], out[1], out[2], fsm
 
 
+@dataclass(frozen=True)
+class _BlockPlan:
+    """The random draws of one block made before its cycles are integrated."""
+
+    cfg: VirtualParticipantConfig
+    block: int
+    kinds: NDArray[np.object_]
+    inputs: CycleInputs
+
+
+def _plan_block(
+    cfg: VirtualParticipantConfig,
+    rng: np.random.Generator,
+    p: FloatArray,
+    block: int,
+    n_blocks: int,
+) -> _BlockPlan:
+    """Corruption kinds and cycle drive of block `block` of an `n_blocks` session at p (3,)."""
+    n_c = cfg.protocol.cycles_per_block
+    n_sim = n_c + 2  # one cycle before (lead-in swing) and one after (last heel strike)
+    total = n_blocks * n_sim
+    corr = cfg.corruption
+    pos = (block * n_sim + np.arange(n_sim)) / max(total - 1, 1)
+    since = np.concatenate([[n_c], np.arange(n_c + 1)]).astype(float)
+    kinds = np.full(n_sim, "none", dtype=object)
+    draw = rng.random(n_sim)
+    edges = np.cumsum([corr.p_missed_hs, corr.p_double_hs, corr.p_dropout])
+    for name, lo, hi in zip(CORRUPTIONS, np.r_[0, edges[:-1]], edges, strict=True):
+        kinds[(draw >= lo) & (draw < hi)] = name
+    kinds[[0, -1]] = "none"
+    # a missed heel strike needs a clean neighbour on each side
+    missed = kinds == "missed_hs"
+    inputs = _cycle_inputs(
+        cfg, rng, np.repeat(np.asarray(p, float)[None, :], n_sim, 0), total, pos, since, missed
+    )
+    return _BlockPlan(cfg, block, kinds, inputs)
+
+
+def _finish_block(
+    plan: _BlockPlan, traj: CycleTrajectories, rng: np.random.Generator
+) -> tuple[pd.DataFrame, pd.DataFrame, tuple[float, float, float]]:
+    """Sample, add sensor noise and corruption: (block_NNN.csv table, true cycles, felt gait)."""
+    cfg, k, kinds, inputs = plan.cfg, plan.block, plan.kinds, plan.inputs
+    prot = cfg.protocol
+    n_c = prot.cycles_per_block
+    fs = cfg.sensor.sample_rate_hz
+    corr = cfg.corruption
+    truth = _cycle_truth(traj, inputs, cfg.gait.mass_kg)
+    hs = np.concatenate([[0.0], np.cumsum(inputs.stride_s)])
+    t0 = hs[1] - cfg.sensor.lead_s
+    t1 = hs[n_c + 1] + cfg.sensor.tail_s
+    n_out = int(np.floor((t1 - t0) * fs)) + 1
+    t_out = t0 + np.arange(n_out) / fs
+    theta, omega, tau, fsm_i = _sample_block(traj, hs, t_out)
+    fsm = fsm_i.astype(float)
+    # state-channel glitch: spurious heel strike shortly after the real one
+    for i in np.flatnonzero(kinds == "double_hs"):
+        at = hs[i] + rng.uniform(*corr.double_hs_delay_s)
+        gap = rng.uniform(*corr.double_hs_gap_s)
+        fsm[(t_out >= at) & (t_out < at + gap)] = 0.0
+    s = cfg.sensor
+    theta = np.round((theta + rng.normal(0, s.angle_noise_deg, n_out)) / s.angle_lsb_deg)
+    theta *= s.angle_lsb_deg
+    tau = np.round((tau + rng.normal(0, s.torque_noise_nm, n_out)) / s.torque_lsb_nm)
+    tau *= s.torque_lsb_nm
+    omega = omega + rng.normal(0, s.velocity_noise_dps, n_out)
+    for i in np.flatnonzero(kinds == "dropout"):
+        dur = rng.uniform(*corr.dropout_s)
+        start = hs[i] + rng.uniform(0.0, inputs.stride_s[i] - dur)
+        gone = (t_out >= start) & (t_out < start + dur)
+        theta[gone] = omega[gone] = tau[gone] = fsm[gone] = np.nan
+    t_block = np.round(np.arange(n_out) / fs, 6)
+    table = pd.DataFrame(
+        {
+            "t_s": t_block,
+            "ankle_angle_deg": np.round(theta, 4),
+            "ankle_torque_nm": np.round(tau, 3),
+            "fsm_state": pd.array(fsm, dtype="Int8"),
+            "ankle_velocity_dps": np.round(omega, 2),
+        }
+    )
+    sel = slice(1, n_c + 1)
+    c = pd.DataFrame({key: val[sel] for key, val in truth.items()})
+    c.insert(0, "cycle", np.arange(n_c))
+    c.insert(0, "block", k)
+    c["t_hs"] = hs[sel] - t0
+    for name, arr in (
+        ("t_mpa", traj.t_mpa),
+        ("t_po_start", traj.t_trigger),
+        ("t_heel_off", traj.t_heel_off),
+        ("t_po_end", traj.t_po_end),
+        ("t_toe_off", traj.t_toe_off),
+    ):
+        c[name] = hs[sel] - t0 + arr[sel]
+    c["stride_s"] = inputs.stride_s[sel]
+    c["corruption"] = kinds[sel]
+    # the stride before a missed heel strike loses its end event too
+    nxt_missed = np.r_[kinds[2 : n_c + 2] == "missed_hs"]
+    c["next_hs_missed"] = nxt_missed
+    rated = c.iloc[-prot.rated_cycles :]
+    clean = rated[rated["corruption"] != "missed_hs"]
+    felt = (
+        float(np.nanmean(clean["drop_deg"])),
+        float(np.nanmean(clean["onset_pct"])),
+        float(np.nanmean(clean["energy_j_per_kg"])),
+    )
+    return table, c, felt
+
+
+_INPUT_FIELDS = tuple(f.name for f in dataclasses.fields(CycleInputs))
+
+
+def _concat_inputs(parts: list[CycleInputs], l_heel: list[float]) -> CycleInputs:
+    """Stack the cycles of several blocks, with each block's heel lever as a per-cycle array."""
+    cols: dict[str, Any] = {}
+    for name in _INPUT_FIELDS:
+        if name == "l_heel":
+            cols[name] = np.concatenate(
+                [np.full(p.stride_s.shape[0], lh) for p, lh in zip(parts, l_heel, strict=True)]
+            )
+        else:
+            cols[name] = np.concatenate([getattr(p, name) for p in parts])
+    return CycleInputs(**cols)
+
+
+def _slice_traj(traj: CycleTrajectories, rows: slice, n_steps: int) -> CycleTrajectories:
+    """Rows of one block, cut to the step count its own integration would have had."""
+    return CycleTrajectories(
+        dt=traj.dt,
+        theta=traj.theta[rows, :n_steps],
+        omega=traj.omega[rows, :n_steps],
+        tau=traj.tau[rows, :n_steps],
+        fsm=traj.fsm[rows, :n_steps],
+        t_mpa=traj.t_mpa[rows],
+        t_trigger=traj.t_trigger[rows],
+        t_heel_off=traj.t_heel_off[rows],
+        t_po_end=traj.t_po_end[rows],
+        t_toe_off=traj.t_toe_off[rows],
+    )
+
+
+def _integrate(
+    inputs: list[CycleInputs],
+    cfgs: list[VirtualParticipantConfig],
+    shapes: StanceShapes,
+    max_cycles: int = 4096,
+) -> list[CycleTrajectories]:
+    """simulate_cycles for several cycle sets at once, exactly as one call each would give.
+
+    Sets that share the device (controller, actuator) and body model up to the heel lever are
+    integrated in one vectorised call (the heel lever travels per cycle), in chunks of at most
+    `max_cycles` cycles. Each set's rows are cut to its own step count, so every number equals
+    the one of a separate call (the integration is elementwise over cycles).
+    """
+    dt = 1e-3
+    out: list[CycleTrajectories | None] = [None] * len(inputs)
+    groups: dict[tuple[Any, ...], list[int]] = {}
+    for i, cfg in enumerate(cfgs):
+        key = (cfg.controller, cfg.actuator, dataclasses.replace(cfg.body, l_heel=0.0))
+        groups.setdefault(key, []).append(i)
+    for members in groups.values():
+        chunk: list[int] = []
+        count = 0
+        chunks: list[list[int]] = []
+        for i in members:
+            n = inputs[i].stride_s.shape[0]
+            if chunk and count + n > max_cycles:
+                chunks.append(chunk)
+                chunk, count = [], 0
+            chunk.append(i)
+            count += n
+        if chunk:
+            chunks.append(chunk)
+        for ids in chunks:
+            c0 = cfgs[ids[0]]
+            both = _concat_inputs([inputs[i] for i in ids], [cfgs[i].body.l_heel for i in ids])
+            traj = simulate_cycles(both, shapes, c0.controller, c0.actuator, c0.body, dt=dt)
+            row = 0
+            for i in ids:
+                n = inputs[i].stride_s.shape[0]
+                n_steps = int(np.ceil(inputs[i].stride_s.max() / dt)) + 2
+                out[i] = _slice_traj(traj, slice(row, row + n), n_steps)
+                row += n
+    return [t for t in out if t is not None]
+
+
 def simulate_session(cfg: VirtualParticipantConfig, progress: bool = True) -> SimulatedSession:
     """Simulate the whole protocol. Deterministic for a given configuration (seed included)."""
     rng = np.random.default_rng(cfg.seed)
     prot = cfg.protocol
     shapes: StanceShapes = stance_shapes(bundled_healthy_curves())
     params = random_schedule(prot, rng, TABLE_5_2)
-    n_c = prot.cycles_per_block
-    n_sim = n_c + 2  # one cycle before (lead-in swing) and one after (last heel strike)
-    total = prot.n_blocks * n_sim
-    fs = cfg.sensor.sample_rate_hz
-    corr = cfg.corruption
     telemetry: list[pd.DataFrame] = []
     cyc_rows: list[pd.DataFrame] = []
     felt_rows = []
     blocks = range(prot.n_blocks)
     for k in tqdm(blocks, desc="simulating blocks", disable=not progress):
-        pos = (k * n_sim + np.arange(n_sim)) / max(total - 1, 1)
-        since = np.concatenate([[n_c], np.arange(n_c + 1)]).astype(float)
-        kinds = np.full(n_sim, "none", dtype=object)
-        draw = rng.random(n_sim)
-        edges = np.cumsum([corr.p_missed_hs, corr.p_double_hs, corr.p_dropout])
-        for name, lo, hi in zip(CORRUPTIONS, np.r_[0, edges[:-1]], edges, strict=True):
-            kinds[(draw >= lo) & (draw < hi)] = name
-        kinds[[0, -1]] = "none"
-        # a missed heel strike needs a clean neighbour on each side
-        missed = kinds == "missed_hs"
-        inputs = _cycle_inputs(
-            cfg, rng, np.repeat(params[k][None, :], n_sim, 0), total, pos, since, missed
-        )
-        traj = simulate_cycles(inputs, shapes, cfg.controller, cfg.actuator, cfg.body)
-        truth = _cycle_truth(traj, inputs, cfg.gait.mass_kg)
-        hs = np.concatenate([[0.0], np.cumsum(inputs.stride_s)])
-        t0 = hs[1] - cfg.sensor.lead_s
-        t1 = hs[n_c + 1] + cfg.sensor.tail_s
-        n_out = int(np.floor((t1 - t0) * fs)) + 1
-        t_out = t0 + np.arange(n_out) / fs
-        theta, omega, tau, fsm = _sample_block(traj, hs, t_out)
-        fsm = fsm.astype(float)
-        # state-channel glitch: spurious heel strike shortly after the real one
-        for i in np.flatnonzero(kinds == "double_hs"):
-            at = hs[i] + rng.uniform(*corr.double_hs_delay_s)
-            gap = rng.uniform(*corr.double_hs_gap_s)
-            fsm[(t_out >= at) & (t_out < at + gap)] = 0.0
-        s = cfg.sensor
-        theta = np.round((theta + rng.normal(0, s.angle_noise_deg, n_out)) / s.angle_lsb_deg)
-        theta *= s.angle_lsb_deg
-        tau = np.round((tau + rng.normal(0, s.torque_noise_nm, n_out)) / s.torque_lsb_nm)
-        tau *= s.torque_lsb_nm
-        omega = omega + rng.normal(0, s.velocity_noise_dps, n_out)
-        for i in np.flatnonzero(kinds == "dropout"):
-            dur = rng.uniform(*corr.dropout_s)
-            start = hs[i] + rng.uniform(0.0, inputs.stride_s[i] - dur)
-            gone = (t_out >= start) & (t_out < start + dur)
-            theta[gone] = omega[gone] = tau[gone] = fsm[gone] = np.nan
-        t_block = np.round(np.arange(n_out) / fs, 6)
-        telemetry.append(
-            pd.DataFrame(
-                {
-                    "t_s": t_block,
-                    "ankle_angle_deg": np.round(theta, 4),
-                    "ankle_torque_nm": np.round(tau, 3),
-                    "fsm_state": pd.array(fsm, dtype="Int8"),
-                    "ankle_velocity_dps": np.round(omega, 2),
-                }
-            )
-        )
-        sel = slice(1, n_c + 1)
-        c = pd.DataFrame({key: val[sel] for key, val in truth.items()})
-        c.insert(0, "cycle", np.arange(n_c))
-        c.insert(0, "block", k)
-        c["t_hs"] = hs[sel] - t0
-        for name, arr in (
-            ("t_mpa", traj.t_mpa),
-            ("t_po_start", traj.t_trigger),
-            ("t_heel_off", traj.t_heel_off),
-            ("t_po_end", traj.t_po_end),
-            ("t_toe_off", traj.t_toe_off),
-        ):
-            c[name] = hs[sel] - t0 + arr[sel]
-        c["stride_s"] = inputs.stride_s[sel]
-        c["corruption"] = kinds[sel]
-        # the stride before a missed heel strike loses its end event too
-        nxt_missed = np.r_[kinds[2 : n_c + 2] == "missed_hs"]
-        c["next_hs_missed"] = nxt_missed
+        plan = _plan_block(cfg, rng, params[k], k, prot.n_blocks)
+        traj = simulate_cycles(plan.inputs, shapes, cfg.controller, cfg.actuator, cfg.body)
+        table, c, felt_k = _finish_block(plan, traj, rng)
+        telemetry.append(table)
         cyc_rows.append(c)
-        rated = c.iloc[-prot.rated_cycles :]
-        clean = rated[rated["corruption"] != "missed_hs"]
-        felt_rows.append(
-            (
-                float(np.nanmean(clean["drop_deg"])),
-                float(np.nanmean(clean["onset_pct"])),
-                float(np.nanmean(clean["energy_j_per_kg"])),
-            )
-        )
+        felt_rows.append(felt_k)
     felt_arr = np.array(felt_rows)
     felt = FeltGait(felt_arr[:, 0], felt_arr[:, 1], felt_arr[:, 2])
     comfort, assistance = rate(params, felt, cfg.preference, cfg.scale, rng)
@@ -376,7 +492,19 @@ def simulate_session(cfg: VirtualParticipantConfig, progress: bool = True) -> Si
     truth_blocks["felt_energy_j_per_kg"] = felt.push_off_energy_j_per_kg
     truth_blocks["comfort_noise_free"] = latent_c
     truth_blocks["assistance_noise_free"] = latent_a
-    participant = {
+    return SimulatedSession(
+        participant=participant_info(cfg),
+        blocks=blocks_df,
+        telemetry=telemetry,
+        truth_blocks=truth_blocks.round(6),
+        truth_cycles=pd.concat(cyc_rows, ignore_index=True).round(6),
+        latent=dataclasses.asdict(cfg),
+    )
+
+
+def participant_info(cfg: VirtualParticipantConfig) -> dict[str, Any]:
+    """Content of participant.json for a virtual participant."""
+    return {
         "id": cfg.participant_id,
         "mass_kg": cfg.gait.mass_kg,
         "side": cfg.side,
@@ -386,11 +514,168 @@ def simulate_session(cfg: VirtualParticipantConfig, progress: bool = True) -> Si
             f"{cfg.seed}; not a real recording."
         ),
     }
-    return SimulatedSession(
-        participant=participant,
-        blocks=blocks_df,
-        telemetry=telemetry,
-        truth_blocks=truth_blocks.round(6),
-        truth_cycles=pd.concat(cyc_rows, ignore_index=True).round(6),
-        latent=dataclasses.asdict(cfg),
+
+
+# --------------------------------------------------------------------------- one block at a time
+
+
+@dataclass(frozen=True)
+class SimulatedBlock:
+    """One walked block: its telemetry and ratings as the raw data contract holds them, plus
+    the ground truth of the block (for evaluation only)."""
+
+    parameters: FloatArray
+    """p of the block (d_plant, theta_trig, tau_lim), shape (3,)."""
+    telemetry: pd.DataFrame
+    """The block_NNN.csv table, as `simulate_session` makes it (see `contract_telemetry`)."""
+    comfort: int
+    """Comfort rating, 0-10."""
+    assistance: int
+    """Perceived-assistance rating, 0-10."""
+    truth_cycles: pd.DataFrame
+    """Per cycle: true event times (block time, s), stride, corruption kind (truth only)."""
+    felt: tuple[float, float, float]
+    """Felt drop [deg], push-off onset [% cycle], push-off energy [J/kg] over the rated cycles."""
+    latent: tuple[float, float]
+    """Noise-free comfort and assistance scores of this block (no carry-over) [points]."""
+
+
+def simulate_blocks(
+    cfgs: list[VirtualParticipantConfig],
+    parameters: ArrayLike,
+    rngs: list[np.random.Generator],
+    previous: ArrayLike | None = None,
+    block: ArrayLike | int = 0,
+    n_blocks: ArrayLike | int | None = None,
+) -> list[SimulatedBlock]:
+    """Walk many blocks at once, each one exactly as `simulate_block` walks it alone.
+
+    cfgs: one participant per block (the same one repeated, or a cohort); parameters (B, 3);
+    rngs: one generator per block (each block draws only from its own, so the result of a
+    block does not depend on what else is in the batch); previous: (B, 3) parameters of the
+    block walked before each one (NaN rows or None: no carry-over); block / n_blocks: position of
+    each block in its session (fatigue drift), scalars or (B,) arrays; n_blocks defaults to the
+    participant's protocol length. The cycles of all blocks are integrated in one vectorised
+    call (`_integrate`), which is where the speed comes from.
+    """
+    p = np.atleast_2d(np.asarray(parameters, dtype=float))
+    n_b = p.shape[0]
+    if len(cfgs) != n_b or len(rngs) != n_b:
+        raise ValueError(f"{len(cfgs)} participants, {len(rngs)} generators for {n_b} blocks")
+    bad = TABLE_5_2.violations(p).any(axis=-1) if n_b else np.zeros(0, bool)
+    if np.any(bad):
+        raise ValueError(f"parameters outside Table 5.2 bounds: {p[bad].tolist()}")
+    prev = (
+        np.full((n_b, 3), np.nan)
+        if previous is None
+        else np.atleast_2d(np.asarray(previous, dtype=float))
     )
+    k_arr = np.broadcast_to(np.asarray(block, dtype=int), (n_b,))
+    if n_blocks is None:
+        n_arr = np.array([c.protocol.n_blocks for c in cfgs], dtype=int)
+    else:
+        n_arr = np.broadcast_to(np.asarray(n_blocks, dtype=int), (n_b,))
+    shapes = stance_shapes(bundled_healthy_curves())
+    plans = [_plan_block(cfgs[i], rngs[i], p[i], int(k_arr[i]), int(n_arr[i])) for i in range(n_b)]
+    trajs = _integrate([pl.inputs for pl in plans], cfgs, shapes)
+    # carry-over anchors: the noise-free scores at the previous block's parameters
+    has_prev = np.isfinite(prev).all(axis=1)
+    anchors: dict[int, tuple[float, float]] = {}
+    for j in np.flatnonzero(has_prev).tolist():
+        c_prev, a_prev = noise_free_block_scores(cfgs[j], prev[j][None, :])
+        anchors[j] = (float(c_prev[0]), float(a_prev[0]))
+    out = []
+    for i in range(n_b):
+        table, cyc, felt = _finish_block(plans[i], trajs[i], rngs[i])
+        fg = FeltGait(np.array([felt[0]]), np.array([felt[1]]), np.array([felt[2]]))
+        lc, la = noise_free_scores(p[i][None, :], fg, cfgs[i].preference, cfgs[i].scale)
+        comfort, assistance = rate_block(
+            (float(lc[0]), float(la[0])), anchors.get(i), cfgs[i].scale, rngs[i]
+        )
+        out.append(
+            SimulatedBlock(
+                parameters=p[i].copy(),
+                telemetry=table,
+                comfort=comfort,
+                assistance=assistance,
+                truth_cycles=cyc.round(6),
+                felt=felt,
+                latent=(float(lc[0]), float(la[0])),
+            )
+        )
+    return out
+
+
+def simulate_block(
+    cfg: VirtualParticipantConfig,
+    parameters: ArrayLike,
+    rng: np.random.Generator,
+    previous: ArrayLike | None = None,
+    block: int = 0,
+    n_blocks: int | None = None,
+) -> SimulatedBlock:
+    """Walk ONE block of `cfg.protocol.cycles_per_block` cycles at `parameters` (3,).
+
+    Same physics, stride-to-stride variability, drift (at position `block` of an `n_blocks`
+    session), adaptation transient, sensor noise, corruption and rating model as
+    `simulate_session`. Carry-over: with `previous` (the parameters of the block walked before),
+    the felt score is (1 - c) latent + c anchor, with the anchor the noise-free score at
+    `previous` (the session carries the previous block's realised felt score instead; both are
+    the same to within the previous block's cycle variability). Ratings draw their noise after
+    the telemetry, from the same generator.
+    """
+    return simulate_blocks(
+        [cfg],
+        np.asarray(parameters, dtype=float)[None, :],
+        [rng],
+        None if previous is None else np.asarray(previous, dtype=float)[None, :],
+        block,
+        n_blocks,
+    )[0]
+
+
+def nominal_cycle_truth(
+    cfg: VirtualParticipantConfig, parameters: ArrayLike, chunk: int = 2048
+) -> dict[str, FloatArray]:
+    """True per-cycle quantities (`_cycle_truth` keys) of the nominal cycle at each p (m, 3).
+
+    The nominal cycle is the participant's unperturbed gait: mean stride, stance share,
+    progression, contact and heel-strike angles, unit load, no fatigue drift, no adaptation
+    transient, no corruption, no sensor noise. Vectorised over p (one cycle per row).
+    """
+    p = np.atleast_2d(np.asarray(parameters, dtype=float))
+    g = cfg.gait
+    shapes = stance_shapes(bundled_healthy_curves())
+    parts: list[dict[str, FloatArray]] = []
+    for lo in range(0, p.shape[0], chunk):
+        q = p[lo : lo + chunk]
+        m = q.shape[0]
+        ones = np.ones(m)
+        inputs = CycleInputs(
+            stride_s=g.stride_s * ones,
+            stance_frac=g.stance_frac * ones,
+            d_plant=q[:, 0].copy(),
+            theta_trig=q[:, 1].copy(),
+            tau_lim=q[:, 2].copy(),
+            theta_hs=g.theta_hs_deg * ones,
+            theta_hs_next=g.theta_hs_deg * ones,
+            contact_angle=g.contact_angle_deg * ones,
+            progression_amp=g.progression_amp_deg * ones,
+            load_gain=ones.copy(),
+            mass_kg=g.mass_kg * ones,
+            missed_hs=np.zeros(m, bool),
+        )
+        traj = simulate_cycles(inputs, shapes, cfg.controller, cfg.actuator, cfg.body)
+        parts.append(_cycle_truth(traj, inputs, g.mass_kg))
+    return {key: np.concatenate([d[key] for d in parts]) for key in parts[0]}
+
+
+def noise_free_block_scores(
+    cfg: VirtualParticipantConfig, parameters: ArrayLike
+) -> tuple[FloatArray, FloatArray]:
+    """Noise-free comfort and assistance [points] at each p (m, 3): the latent scores of the
+    rating model on the nominal cycle's felt gait (no carry-over, no noise, no rounding)."""
+    p = np.atleast_2d(np.asarray(parameters, dtype=float))
+    tr = nominal_cycle_truth(cfg, p)
+    felt = FeltGait(tr["drop_deg"], tr["onset_pct"], tr["energy_j_per_kg"])
+    return noise_free_scores(p, felt, cfg.preference, cfg.scale)

@@ -138,3 +138,27 @@ def rate(
         # the participant answers on a bounded 0-10 scale
         out.append(np.clip(np.rint(noisy), 0, 10).astype(np.int64))
     return out[0], out[1]
+
+
+def rate_block(
+    latent: tuple[float, float],
+    anchor: tuple[float, float] | None,
+    scale: RatingScale,
+    rng: np.random.Generator,
+) -> tuple[int, int]:
+    """Integer 0-10 comfort and assistance of ONE block from its latent scores.
+
+    With an anchor (the previous block's felt scores), the felt score is
+    (1 - carry_over) latent + carry_over anchor, as in `rate`; then Gaussian noise (comfort's
+    draw first, then assistance's), rounding and the bounded scale.
+    """
+    out = []
+    for j in range(2):
+        felt = (
+            latent[j]
+            if anchor is None
+            else ((1 - scale.carry_over) * latent[j] + scale.carry_over * anchor[j])
+        )
+        noisy = felt + float(rng.normal(0.0, scale.noise_sd))
+        out.append(int(np.clip(np.rint(noisy), 0, 10)))
+    return out[0], out[1]

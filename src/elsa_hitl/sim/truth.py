@@ -1,0 +1,344 @@
+"""The truth oracle: each participant's noise-free objective J(p) and its optimum.
+
+J is the thesis's reward (Eqs. 5.6-5.8) without action cost, a function of the parameters p
+only (higher is better):
+
+    J(p) = (1 - lambda_h) (-sum_i w_i s~_i(p)^2) + lambda_h (alpha C~(p) + (1 - alpha) A~(p))
+
+* s(p) = f(p) - f_ref: the noise-free features f1..f6 of the participant's nominal cycle at p
+  (`participant.nominal_cycle_truth`: mean stride, stance, progression, contact and
+  heel-strike angles, unit load, no drift, no adaptation transient, no corruption, no sensor
+  noise) minus the participant's references (the bundled Moreira et al. 2021 table at the
+  nearest speed, per-cent values times the nominal stride, per-kg values times the mass: the
+  conversion of `gait.references.participant_references`, re-stated here because the simulator
+  may not import gait/).
+* The features are the simulator's own true events on its 1 kHz noise-free trajectories, the
+  Table 5.1 definitions of `gait.features.cycle_features`: f1 = drop_deg = theta(t_MPA) -
+  theta(t_HS); f2 = delay_s = t_trigger - t_MPA (the pipeline's t_PO,start is the entry into
+  the push-off state, i.e. the trigger); f3 = peak plantarflexion velocity over
+  [t_trigger, t_PO,end); f4 = push_off_s = t_PO,end - t_trigger; f5 = peak torque over that
+  window; f6 = energy_net_j, the integral of power over it (net, as Table 5.1). The pipeline
+  measures the same quantities on 500 Hz telemetry with sensor noise, after zero-phase
+  low-pass filtering (12 Hz angle, 20 Hz torque), with events found on the filtered signals;
+  on a noise-free block the two agree to within the filtering and sampling (test in
+  tests/evaluation), and a measured block adds stride-to-stride variability and drift.
+* s~_i = s_i / c_i with fixed scales c_i = max |s_i| over the dense grid of the box (the
+  thesis divides by max |s| over the training states, design decision 2; a truth needs fixed
+  scales). C~ = (C - mean C) / sd C and A~ likewise, with the noise-free latent scores
+  (`ratings.noise_free_scores` on the nominal cycle's felt gait) and their mean / population sd
+  over the grid, i.e. the uniform distribution on the box (the thesis z-scores ratings over the
+  rated blocks, which a random protocol spreads over the box).
+
+Only evaluation code may import this module (import-linter contract in pyproject.toml).
+"""
+
+from __future__ import annotations
+
+import functools
+from dataclasses import dataclass, field
+from importlib import resources
+from typing import Any
+
+import numpy as np
+import pandas as pd
+from numpy.typing import ArrayLike, NDArray
+from scipy.optimize import minimize
+
+from elsa_hitl.device import TABLE_5_2
+from elsa_hitl.sim.cohort import Member
+from elsa_hitl.sim.participant import VirtualParticipantConfig, nominal_cycle_truth
+from elsa_hitl.sim.ratings import FeltGait, noise_free_scores
+
+FloatArray = NDArray[np.float64]
+Participant = Member | VirtualParticipantConfig
+
+FEATURE_KEYS = (
+    "drop_deg",
+    "delay_s",
+    "peak_pf_velocity_dps",
+    "push_off_s",
+    "peak_torque_nm",
+    "energy_net_j",
+)
+"""`_cycle_truth` keys of f1..f6 (Table 5.1)."""
+BUNDLED_REFERENCES = "references_moreira2021_P1.csv"
+GRID_SHAPE = (11, 9, 11)
+"""Dense grid of the box: d_plant every 0.05, theta_trig every 1 deg, tau_lim every 5 N m."""
+
+
+@dataclass(frozen=True)
+class RewardConfig:
+    """Reward configuration of J (Eqs. 5.6-5.8); defaults are the thesis's baseline."""
+
+    lambda_h: float = 0.5
+    """Weight of the human-feedback term (Eq. 5.6)."""
+    alpha: float = 0.5
+    """Comfort vs perceived assistance (Eq. 5.8)."""
+    weights: tuple[float, ...] = (1.0, 1.0, 1.0, 1.0, 1.0, 1.0)
+    """w_i of the state penalty (Eq. 5.7)."""
+    R_a: tuple[tuple[float, ...], ...] = field(
+        default=((1.0, 0.0, 0.0), (0.0, 1.0, 0.0), (0.0, 0.0, 1.0))
+    )
+    """Action cost (Eq. 5.7). J(p) is a function of the parameters and has no action, so R_a
+    does not enter it; it is kept so that a configuration reads like the learner's."""
+
+    def __post_init__(self) -> None:
+        if len(self.weights) != 6:
+            raise ValueError(f"weights needs 6 entries (f1..f6), got {len(self.weights)}")
+        if not 0.0 <= self.lambda_h <= 1.0 or not 0.0 <= self.alpha <= 1.0:
+            raise ValueError(f"lambda_h and alpha must be in [0, 1], got {self}")
+
+
+@dataclass(frozen=True)
+class TruthScales:
+    """The fixed normalisation of one participant (independent of the reward config)."""
+
+    state_scale: tuple[float, ...]
+    """c_i = max |s_i| over the dense grid, f1..f6 in participant units."""
+    comfort_mean: float
+    """Mean noise-free comfort over the box [points]."""
+    comfort_sd: float
+    """Population sd of noise-free comfort over the box [points]."""
+    assistance_mean: float
+    """Mean noise-free assistance over the box [points]."""
+    assistance_sd: float
+    """Population sd of noise-free assistance over the box [points]."""
+
+
+def _config(participant: Participant) -> VirtualParticipantConfig:
+    return participant.config if isinstance(participant, Member) else participant
+
+
+def reference_features(participant: Participant) -> FloatArray:
+    """f_ref (6,) in the participant's units: bundled Moreira P1 at the nearest speed, times the
+    nominal stride (f2, f4: % -> s; f3: deg/% -> deg/s) and the mass (f5, f6)."""
+    cfg = _config(participant)
+    with (resources.files("elsa_hitl") / "resources" / BUNDLED_REFERENCES).open("r") as fh:
+        table = pd.read_csv(fh)
+    speeds = np.array(sorted(table["speed_kmh"].unique()), dtype=float)
+    nearest = float(speeds[np.argmin(np.abs(speeds - cfg.gait.speed_kmh))])
+    ref = table[table["speed_kmh"] == nearest].set_index("feature")
+    stride, mass = cfg.gait.stride_s, cfg.gait.mass_kg
+    scale = {
+        "f1": 1.0,
+        "f2": stride / 100.0,
+        "f3": 100.0 / stride,
+        "f4": stride / 100.0,
+        "f5": mass,
+        "f6": mass,
+    }
+    values = ref["value"].astype(float)
+    return np.array([float(values[f]) * scale[f] for f in scale])
+
+
+def _as_p(parameters: ArrayLike) -> FloatArray:
+    p = np.atleast_2d(np.asarray(parameters, dtype=float))
+    if p.shape[-1] != 3:
+        raise ValueError(f"parameters need 3 columns (d_plant, theta_trig, tau_lim), got {p.shape}")
+    bad = TABLE_5_2.violations(p).any(axis=-1)
+    if bad.any():
+        raise ValueError(f"parameters outside Table 5.2 bounds: {p[bad][:3].tolist()}")
+    return p
+
+
+def noise_free_response(
+    participant: Participant, parameters: ArrayLike
+) -> tuple[FloatArray, FloatArray, FloatArray]:
+    """Noise-free features f (m, 6) and latent comfort, assistance (m,) at each p (m, 3)."""
+    cfg = _config(participant)
+    p = _as_p(parameters)
+    tr = nominal_cycle_truth(cfg, p)
+    f = np.column_stack([tr[k] for k in FEATURE_KEYS])
+    felt = FeltGait(tr["drop_deg"], tr["onset_pct"], tr["energy_j_per_kg"])
+    c, a = noise_free_scores(p, felt, cfg.preference, cfg.scale)
+    return f, c, a
+
+
+def noise_free_states(participant: Participant, parameters: ArrayLike) -> FloatArray:
+    """s = f - f_ref of the nominal cycle at each p, shape (m, 6), participant units."""
+    f, _, _ = noise_free_response(participant, parameters)
+    return f - reference_features(participant)[None, :]
+
+
+def box_grid(shape: tuple[int, int, int] = GRID_SHAPE) -> FloatArray:
+    """Regular grid of the Table 5.2 box including its bounds, shape (prod(shape), 3)."""
+    lo, hi = TABLE_5_2.lower, TABLE_5_2.upper
+    axes = [np.linspace(lo[i], hi[i], shape[i]) for i in range(3)]
+    mesh = np.meshgrid(*axes, indexing="ij")
+    return np.column_stack([m.ravel() for m in mesh])
+
+
+@functools.lru_cache(maxsize=256)
+def _grid_response(cfg: VirtualParticipantConfig) -> tuple[FloatArray, FloatArray, FloatArray]:
+    s_f, c, a = noise_free_response(cfg, box_grid())
+    return s_f - reference_features(cfg)[None, :], c, a
+
+
+def truth_scales(participant: Participant) -> TruthScales:
+    """The participant's fixed scales (max |s_i|, rating mean and sd over the box grid)."""
+    s, c, a = _grid_response(_config(participant))
+    scale = np.max(np.abs(s), axis=0)
+    return TruthScales(
+        state_scale=tuple(float(x) for x in np.where(scale > 0, scale, 1.0)),
+        comfort_mean=float(c.mean()),
+        comfort_sd=float(c.std()) or 1.0,
+        assistance_mean=float(a.mean()),
+        assistance_sd=float(a.std()) or 1.0,
+    )
+
+
+def reward_from(
+    states: FloatArray,
+    comfort: ArrayLike,
+    assistance: ArrayLike,
+    scales: TruthScales,
+    config: RewardConfig,
+) -> FloatArray:
+    """J's formula on given states (m, 6) and comfort / assistance scores (m,) -> (m,)."""
+    st = np.asarray(states, dtype=float) / np.asarray(scales.state_scale)[None, :]
+    prosthesis = -(np.square(st) @ np.asarray(config.weights, dtype=float))
+    cz = (np.asarray(comfort, dtype=float) - scales.comfort_mean) / scales.comfort_sd
+    az = (np.asarray(assistance, dtype=float) - scales.assistance_mean) / scales.assistance_sd
+    human = config.alpha * cz + (1.0 - config.alpha) * az
+    return np.asarray((1.0 - config.lambda_h) * prosthesis + config.lambda_h * human, dtype=float)
+
+
+def objective(participant: Participant, config: RewardConfig, parameters: ArrayLike) -> FloatArray:
+    """J(p) at each p (m, 3) -> (m,), higher is better (module docstring)."""
+    f, c, a = noise_free_response(participant, parameters)
+    s = f - reference_features(participant)[None, :]
+    return reward_from(s, c, a, truth_scales(participant), config)
+
+
+@functools.lru_cache(maxsize=1024)
+def _grid_objective(cfg: VirtualParticipantConfig, config: RewardConfig) -> FloatArray:
+    s, c, a = _grid_response(cfg)
+    return reward_from(s, c, a, truth_scales(cfg), config)
+
+
+def _unit(p: FloatArray) -> FloatArray:
+    lo, hi = TABLE_5_2.lower, TABLE_5_2.upper
+    return (p - lo) / (hi - lo)
+
+
+def _box(u: FloatArray) -> FloatArray:
+    lo, hi = TABLE_5_2.lower, TABLE_5_2.upper
+    return np.asarray(lo + np.clip(u, 0.0, 1.0) * (hi - lo), dtype=float)
+
+
+def _extremum(
+    participant: Participant,
+    config: RewardConfig,
+    sign: float,
+    zoom_steps: int = 4,
+    polish_evals: int = 24,
+) -> tuple[FloatArray, float]:
+    """Maximum (sign +1) or minimum (sign -1) of J over the box.
+
+    Dense grid; then around the best few grid points a vectorised zoom (a 5 x 5 x 5 pattern
+    halving its spacing `zoom_steps` times, clipped to the box); then a bounded scipy
+    Nelder-Mead polish of at most `polish_evals` evaluations from the best point. The best
+    value seen anywhere is returned.
+    """
+    cfg = _config(participant)
+    grid = box_grid()
+    vals = sign * _grid_objective(cfg, config)
+    best_p, best_v = grid[int(np.argmax(vals))], float(np.max(vals))
+    step = 1.0 / (np.array(GRID_SHAPE, dtype=float) - 1.0)
+    centres = np.array([_unit(q) for q in grid[np.argsort(-vals)[:3]]])
+    offs = np.stack(np.meshgrid(*[np.linspace(-1, 1, 5)] * 3, indexing="ij"), -1).reshape(-1, 3)
+    h = step.copy()
+    for _ in range(zoom_steps):
+        # all starts in one vectorised call
+        cand = _box((centres[:, None, :] + offs[None, :, :] * h[None, None, :]).reshape(-1, 3))
+        v = (sign * objective(cfg, config, cand)).reshape(len(centres), -1)
+        j = np.argmax(v, axis=1)
+        k = int(np.argmax(v.max(axis=1)))
+        if v[k, j[k]] > best_v:
+            best_p, best_v = cand.reshape(len(centres), -1, 3)[k, j[k]], float(v[k, j[k]])
+        centres = np.array(
+            [_unit(cand.reshape(len(centres), -1, 3)[i, j[i]]) for i in range(len(centres))]
+        )
+        h = h / 2.0
+    if polish_evals > 0:
+
+        def neg(u: FloatArray) -> float:
+            return -float(sign * objective(cfg, config, _box(u)[None, :])[0])
+
+        res = minimize(
+            neg,
+            _unit(best_p),
+            method="Nelder-Mead",
+            bounds=[(0.0, 1.0)] * 3,
+            options={
+                "maxfev": polish_evals,
+                "xatol": 1e-3,
+                "fatol": 1e-6,
+                "initial_simplex": _unit(best_p)[None, :]
+                + np.vstack(
+                    [np.zeros(3), np.diag(np.where(_unit(best_p) > 0.5, -1, 1) * step / 4)]
+                ),
+            },
+        )
+        if -res.fun > best_v:
+            best_p, best_v = _box(np.asarray(res.x, dtype=float)), float(-res.fun)
+    return np.asarray(best_p, dtype=float), sign * best_v
+
+
+@functools.lru_cache(maxsize=1024)
+def _optimum_cached(
+    cfg: VirtualParticipantConfig, config: RewardConfig, sign: float
+) -> tuple[tuple[float, ...], float]:
+    p, v = _extremum(cfg, config, sign)
+    return tuple(float(x) for x in p), v
+
+
+def optimum(participant: Participant, config: RewardConfig) -> tuple[FloatArray, float]:
+    """(p*, J*): the maximiser of J over the box and its value (cached per participant)."""
+    p, v = _optimum_cached(_config(participant), config, 1.0)
+    return np.array(p), v
+
+
+def worst(participant: Participant, config: RewardConfig) -> tuple[FloatArray, float]:
+    """(p_min, J_min): the minimiser of J over the box and its value (cached)."""
+    p, v = _optimum_cached(_config(participant), config, -1.0)
+    return np.array(p), v
+
+
+def regret(participant: Participant, config: RewardConfig, parameters: ArrayLike) -> FloatArray:
+    """Normalised regret (J* - J(p)) / (J* - J_min) at each p (m, 3) -> (m,), in [0, 1].
+
+    0 at the optimum, 1 at the worst point; clipped to [0, 1] (a point that beats the oracle's
+    search by rounding gets 0).
+    """
+    _, j_star = optimum(participant, config)
+    _, j_min = worst(participant, config)
+    j = objective(participant, config, parameters)
+    span = j_star - j_min
+    if span <= 0:
+        return np.zeros(j.shape)
+    return np.asarray(np.clip((j_star - j) / span, 0.0, 1.0), dtype=float)
+
+
+def truth_summary(participant: Participant, config: RewardConfig) -> dict[str, Any]:
+    """p*, J*, the worst point, J's range and which bounds p* sits on (for tables)."""
+    p_star, j_star = optimum(participant, config)
+    _, j_min = worst(participant, config)
+    lo, hi = TABLE_5_2.lower, TABLE_5_2.upper
+    tol = 1e-6 * (hi - lo)
+    on = [
+        f"{name}={'min' if p_star[i] <= lo[i] + tol[i] else 'max'}"
+        for i, name in enumerate(("d_plant", "theta_trig", "tau_lim"))
+        if p_star[i] <= lo[i] + tol[i] or p_star[i] >= hi[i] - tol[i]
+    ]
+    return {
+        "participant": _config(participant).participant_id,
+        "d_plant_star": float(p_star[0]),
+        "theta_trig_star": float(p_star[1]),
+        "tau_lim_star": float(p_star[2]),
+        "J_star": j_star,
+        "J_min": j_min,
+        "J_range": j_star - j_min,
+        "on_bounds": ",".join(on),
+        "interior": not on,
+    }

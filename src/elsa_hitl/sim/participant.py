@@ -589,8 +589,10 @@ def simulate_blocks(
         table, cyc, felt = _finish_block(plans[i], trajs[i], rngs[i])
         fg = FeltGait(np.array([felt[0]]), np.array([felt[1]]), np.array([felt[2]]))
         lc, la = noise_free_scores(p[i][None, :], fg, cfgs[i].preference, cfgs[i].scale)
+        # the rating noise comes from a child of the block's generator (spawning draws nothing
+        # from its stream), so the telemetry stream is exactly the session's
         comfort, assistance = rate_block(
-            (float(lc[0]), float(la[0])), anchors.get(i), cfgs[i].scale, rngs[i]
+            (float(lc[0]), float(la[0])), anchors.get(i), cfgs[i].scale, rngs[i].spawn(1)[0]
         )
         out.append(
             SimulatedBlock(
@@ -621,8 +623,13 @@ def simulate_block(
     `simulate_session`. Carry-over: with `previous` (the parameters of the block walked before),
     the felt score is (1 - c) latent + c anchor, with the anchor the noise-free score at
     `previous` (the session carries the previous block's realised felt score instead; both are
-    the same to within the previous block's cycle variability). Ratings draw their noise after
-    the telemetry, from the same generator.
+    the same to within the previous block's cycle variability).
+
+    Random draws: the telemetry draws from `rng` in the session's order (corruption kinds,
+    cycle perturbations, glitches, sensor noise, dropouts), so walking the blocks of a session
+    one after the other with the session's generator (after `random_schedule`) reproduces its
+    telemetry exactly; the rating noise comes from `rng.spawn(1)[0]`, which leaves that stream
+    untouched (the session draws all ratings at its end instead).
     """
     return simulate_blocks(
         [cfg],

@@ -1,0 +1,219 @@
+"""The block environment: walk a virtual participant through one block at given parameters.
+
+`walk(member, parameters, rng)` returns what a lab would have after one block and what the
+pipeline makes of it:
+
+1. telemetry and ratings by `sim.participant.simulate_block`, the code path of `acquire`
+   (`simulate_session` runs the same `_plan_block` / `_finish_block` per block), turned into
+   exactly the frames `rawdata.read_raw` returns for the written CSV files (`contract_frame`:
+   the rounding of `rawdata.write_raw`, float64 signals, Int8 state; nothing goes to disk);
+2. the pipeline's feature extraction, `gait.extract.extract_participant` on a one-block
+   `RawSession` (every detected cycle, valid and rejected, with its reason: the
+   cycles.parquet schema);
+3. states s = f - f_ref of the valid cycles with the participant's references
+   (`gait.references.participant_references` of the bundled table at the participant's nominal
+   stride, mass and speed; the pipeline's build_references takes the median measured stride
+   instead, within about 3 % of it);
+4. `WalkedBlock.measured_reward(config)`: the thesis's reward on what was measured, normalised
+   with the same fixed scales as the truth (`sim.truth.truth_scales`), for the HILO baselines.
+
+Known answer: walking the blocks of a session one after another with the session's generator
+(after `random_schedule`) gives exactly the cycles `acquire` + `extract_features` produce
+(tests/evaluation/test_environment.py). Ratings differ from the session's: a walked block
+draws its rating noise from a child generator and anchors carry-over on the previous
+parameters (see `simulate_block`).
+"""
+
+from __future__ import annotations
+
+import dataclasses
+from dataclasses import dataclass
+from pathlib import Path
+
+import numpy as np
+import pandas as pd
+from numpy.typing import ArrayLike, NDArray
+
+from elsa_hitl.device import TUNED_PARAMETERS
+from elsa_hitl.gait.extract import ExtractSettings, extract_participant
+from elsa_hitl.gait.features import FEATURES
+from elsa_hitl.gait.references import bundled_references, participant_references
+from elsa_hitl.rawdata import ParticipantInfo, RawSession
+from elsa_hitl.sim.cohort import Member
+from elsa_hitl.sim.participant import (
+    SimulatedBlock,
+    VirtualParticipantConfig,
+    participant_info,
+    simulate_blocks,
+)
+from elsa_hitl.sim.truth import RewardConfig, TruthScales, reward_from, truth_scales
+
+FloatArray = NDArray[np.float64]
+Participant = Member | VirtualParticipantConfig
+
+CONTRACT_DECIMALS = {"t_s": 6, "ankle_angle_deg": 4, "ankle_torque_nm": 3, "ankle_velocity_dps": 2}
+"""Decimals `rawdata.write_raw` keeps per telemetry column."""
+
+
+@dataclass(frozen=True)
+class WalkedBlock:
+    """One measured block, as the pipeline sees it (plus the fixed scales of the truth)."""
+
+    participant: str
+    """Participant id."""
+    parameters: FloatArray
+    """p of the block (d_plant, theta_trig, tau_lim), shape (3,)."""
+    cycles: pd.DataFrame
+    """Every detected cycle (cycles.parquet schema), valid and rejected with reject_reason."""
+    states: FloatArray
+    """s = f - f_ref of the valid cycles, shape (n_valid, 6), participant units of f1..f6."""
+    comfort: float
+    """Comfort rating 0-10 (an integer), NaN when not rated."""
+    assistance: float
+    """Perceived-assistance rating 0-10 (an integer), NaN when not rated."""
+    references: FloatArray
+    """f_ref used for the states, shape (6,)."""
+    scales: TruthScales
+    """The fixed normalisation of the participant's truth (state max-abs, rating mean / sd)."""
+
+    @property
+    def n_valid(self) -> int:
+        """Number of valid cycles."""
+        return int(self.states.shape[0])
+
+    def measured_reward(self, config: RewardConfig | None = None) -> float:
+        """The reward of this block on what was measured: (1 - lambda_h) times the mean over
+        valid cycles of -sum_i w_i (s_i / c_i)^2, plus lambda_h (alpha C~ + (1 - alpha) A~) with
+        the ratings standardised by the truth's mean and sd; the same formula and scales as the
+        truth's J. NaN without valid cycles or ratings."""
+        cfg = config or RewardConfig()
+        if self.n_valid == 0 or not (np.isfinite(self.comfort) and np.isfinite(self.assistance)):
+            return float("nan")
+        per_cycle = reward_from(
+            self.states,
+            np.full(self.n_valid, self.comfort),
+            np.full(self.n_valid, self.assistance),
+            self.scales,
+            cfg,
+        )
+        return float(per_cycle.mean())
+
+
+def _config(participant: Participant) -> VirtualParticipantConfig:
+    return participant.config if isinstance(participant, Member) else participant
+
+
+def contract_frame(table: pd.DataFrame) -> pd.DataFrame:
+    """A simulated block table as `rawdata.read_raw` returns it after `write_raw`: the written
+    decimals (negative zero becomes zero), float64 signals and an Int8 state channel."""
+    out = table.copy()
+    for name, dec in CONTRACT_DECIMALS.items():
+        if name in out.columns:
+            out[name] = out[name].astype(float).round(dec) + 0.0
+    out["fsm_state"] = out["fsm_state"].astype("Int8")
+    return out
+
+
+def participant_reference_values(participant: Participant) -> FloatArray:
+    """f_ref (6,) of the participant: bundled references at its nominal stride, mass, speed."""
+    g = _config(participant).gait
+    ref = participant_references(bundled_references(), g.stride_s, g.mass_kg, g.speed_kmh)
+    return np.asarray(ref.set_index("feature").loc[list(FEATURES), "value"], dtype=float)
+
+
+def raw_block(
+    participant: Participant, sim: SimulatedBlock, block: int = 0, rated: bool = True
+) -> RawSession:
+    """The one-block RawSession that `read_raw` would return for this block's folder."""
+    cfg = _config(participant)
+    info = ParticipantInfo(**participant_info(cfg))
+    blocks = pd.DataFrame(
+        {
+            "block": [int(block)],
+            **{
+                name: [float(np.round(sim.parameters[i], 4))]
+                for i, name in enumerate(TUNED_PARAMETERS)
+            },
+            "comfort": pd.array([sim.comfort if rated else None], dtype="Int64"),
+            "assistance": pd.array([sim.assistance if rated else None], dtype="Int64"),
+        }
+    )
+    return RawSession(
+        folder=Path(f"<memory>/{cfg.participant_id}"),
+        participant=info,
+        blocks=blocks,
+        telemetry=[contract_frame(sim.telemetry)],
+        sample_rate_hz=[cfg.sensor.sample_rate_hz],
+        nan_runs=[],
+    )
+
+
+def measure(
+    participant: Participant,
+    sim: SimulatedBlock,
+    block: int = 0,
+    settings: ExtractSettings | None = None,
+) -> WalkedBlock:
+    """Feature extraction and states of one simulated block (steps 2-3 of the module)."""
+    cfg = _config(participant)
+    raw = raw_block(participant, sim, block)
+    cycles = extract_participant(raw, settings or ExtractSettings(), progress=False)
+    ref = participant_reference_values(cfg)
+    valid = cycles[cycles["valid"]]
+    states = valid[list(FEATURES)].to_numpy(dtype=float) - ref[None, :]
+    return WalkedBlock(
+        participant=cfg.participant_id,
+        parameters=np.asarray(sim.parameters, dtype=float).copy(),
+        cycles=cycles,
+        states=states,
+        comfort=float(sim.comfort),
+        assistance=float(sim.assistance),
+        references=ref,
+        scales=truth_scales(cfg),
+    )
+
+
+def walk_many(
+    participants: list[Participant],
+    parameters: ArrayLike,
+    rngs: list[np.random.Generator],
+    previous: ArrayLike | None = None,
+    block: ArrayLike | int = 0,
+    n_blocks: ArrayLike | int | None = None,
+    settings: ExtractSettings | None = None,
+) -> list[WalkedBlock]:
+    """Walk B blocks at once: participants (B,), parameters (B, 3), one generator per block,
+    previous (B, 3) parameters of each one's preceding block (NaN row / None: no carry-over),
+    block / n_blocks the position in the session (fatigue drift; see `simulate_blocks`).
+    The simulation is vectorised over all blocks; each result equals `walk` of that block."""
+    cfgs = [_config(p) for p in participants]
+    sims = simulate_blocks(cfgs, parameters, rngs, previous, block, n_blocks)
+    k = np.broadcast_to(np.asarray(block, dtype=int), (len(sims),))
+    return [measure(cfgs[i], sims[i], int(k[i]), settings) for i in range(len(sims))]
+
+
+def walk(
+    participant: Participant,
+    parameters: ArrayLike,
+    rng: np.random.Generator,
+    previous: ArrayLike | None = None,
+    block: int = 0,
+    n_blocks: int | None = None,
+    settings: ExtractSettings | None = None,
+) -> WalkedBlock:
+    """Walk one block at `parameters` (3,) and measure it (module docstring)."""
+    prev = None if previous is None else np.asarray(previous, dtype=float)[None, :]
+    return walk_many(
+        [participant],
+        np.asarray(parameters, dtype=float)[None, :],
+        [rng],
+        prev,
+        block,
+        n_blocks,
+        settings,
+    )[0]
+
+
+def with_scales(block: WalkedBlock, scales: TruthScales) -> WalkedBlock:
+    """A copy of a walked block with other fixed scales (sensitivity checks)."""
+    return dataclasses.replace(block, scales=scales)

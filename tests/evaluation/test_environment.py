@@ -1,0 +1,130 @@
+"""The block environment against the pipeline (acquire + extract_features), known answers."""
+
+import dataclasses
+
+import numpy as np
+import pandas as pd
+import pytest
+
+from elsa_hitl.gait.extract import ExtractSettings, extract_participant
+from elsa_hitl.gait.features import FEATURES
+from elsa_hitl.rawdata import read_raw, write_raw
+from elsa_hitl.sim.participant import simulate_block
+from elsa_hitl.sim.protocol import random_schedule
+from elsa_hitl.sim.recording import acquire_virtual, virtual_config
+from elsa_hitl.sim.truth import RewardConfig, noise_free_response, reference_features
+from elsa_hitl.evaluation.environment import (
+    contract_frame,
+    participant_reference_values,
+    walk,
+    walk_many,
+)
+
+N_BLOCKS, CYCLES = 3, 16
+
+
+@pytest.fixture(scope="module")
+def small_cfg():
+    return virtual_config(n_blocks=N_BLOCKS, cycles_per_block=CYCLES, rated_cycles=5)
+
+
+@pytest.fixture(scope="module")
+def acquired(tmp_path_factory, small_cfg):
+    raw, _ = acquire_virtual(small_cfg, tmp_path_factory.mktemp("raw"), progress=False)
+    return raw, extract_participant(raw, ExtractSettings(), progress=False)
+
+
+def _session_walks(cfg):
+    rng = np.random.default_rng(cfg.seed)
+    schedule = random_schedule(cfg.protocol, rng)
+    return [walk(cfg, schedule[k], rng, block=k, n_blocks=N_BLOCKS) for k in range(N_BLOCKS)]
+
+
+def test_features_equal_acquire_plus_extract(small_cfg, acquired):
+    """Known answer: walking the session's blocks with its generator gives its cycles."""
+    _, cycles = acquired
+    walked = _session_walks(small_cfg)
+    mine = pd.concat([w.cycles for w in walked], ignore_index=True)
+    pd.testing.assert_frame_equal(mine, cycles.reset_index(drop=True))
+    ref = participant_reference_values(small_cfg)
+    for k, w in enumerate(walked):
+        valid = cycles[(cycles["block"] == k) & cycles["valid"]]
+        np.testing.assert_array_equal(w.states, valid[list(FEATURES)].to_numpy() - ref)
+
+
+def test_in_memory_frames_equal_read_raw(tmp_path, small_cfg):
+    sim = simulate_block(small_cfg, [0.3, 6.0, 45.0], np.random.default_rng(3))
+    blocks = pd.DataFrame(
+        {
+            "block": [0],
+            "d_plant": [0.3],
+            "theta_trig": [6.0],
+            "tau_lim": [45.0],
+            "comfort": [sim.comfort],
+            "assistance": [sim.assistance],
+        }
+    )
+    info = {"id": "VP01", "mass_kg": 75.0, "side": "right", "speed_kmh": 1.0, "notes": ""}
+    write_raw(tmp_path / "VP01", info, blocks, [sim.telemetry])
+    pd.testing.assert_frame_equal(
+        contract_frame(sim.telemetry), read_raw(tmp_path / "VP01").telemetry[0]
+    )
+
+
+def test_walk_many_equals_walk_and_is_deterministic(small_cfg):
+    other = dataclasses.replace(small_cfg, body=dataclasses.replace(small_cfg.body, l_heel=0.07))
+    ps = np.array([[0.1, 4.0, 20.0], [0.4, 10.0, 55.0]])
+    many = walk_many(
+        [small_cfg, other],
+        ps,
+        [np.random.default_rng(s) for s in (1, 2)],
+        previous=[[0.2, 7.0, 30.0], [np.nan] * 3],
+    )
+    one = walk(other, ps[1], np.random.default_rng(2))
+    pd.testing.assert_frame_equal(many[1].cycles, one.cycles)
+    assert (many[1].comfort, many[1].assistance) == (one.comfort, one.assistance)
+    again = walk(small_cfg, ps[0], np.random.default_rng(1), previous=[0.2, 7.0, 30.0])
+    pd.testing.assert_frame_equal(many[0].cycles, again.cycles)
+    for w in many:
+        assert 0 <= w.comfort <= 10 and 0 <= w.assistance <= 10
+        assert w.states.shape == (w.n_valid, 6) and w.n_valid > 0.7 * CYCLES
+        assert np.isfinite(w.measured_reward(RewardConfig()))
+
+
+def test_references_match_gait(small_cfg):
+    np.testing.assert_allclose(
+        reference_features(small_cfg), participant_reference_values(small_cfg)
+    )
+
+
+def test_noise_free_features_match_extracted_on_a_clean_block():
+    """Truth features vs the pipeline's on a noise-free, corruption-free block at fixed p."""
+    cfg = virtual_config(cycles_per_block=12, rated_cycles=4, corruption_scale=0.0)
+    zero = dataclasses.replace
+    cfg = zero(
+        cfg,
+        variability=zero(
+            cfg.variability,
+            stride_cv=0.0,
+            stance_frac_sd=0.0,
+            progression_cv=0.0,
+            load_cv=0.0,
+            theta_hs_sd_deg=0.0,
+            contact_sd_deg=0.0,
+        ),
+        drift=zero(
+            cfg.drift,
+            fatigue_stride=0.0,
+            fatigue_load=0.0,
+            adaptation_stride=0.0,
+            adaptation_progression=0.0,
+        ),
+        sensor=zero(cfg.sensor, angle_noise_deg=0.0, torque_noise_nm=0.0, velocity_noise_dps=0.0),
+    )
+    for p in ([0.25, 7.0, 35.0], [0.05, 4.0, 15.0], [0.45, 10.5, 58.0]):
+        w = walk(cfg, p, np.random.default_rng(0))
+        measured = w.cycles.loc[w.cycles["valid"], list(FEATURES)].median().to_numpy()
+        truth, _, _ = noise_free_response(cfg, [p])
+        # f1 deg, f2 s, f3 deg/s, f4 s, f5 N m, f6 J: within filtering and 500 Hz sampling
+        tol = np.array([0.6, 0.02, 6.0, 0.05, 1.5, 0.6])
+        assert np.all(np.abs(measured - truth[0]) <= tol), (p, measured, truth[0])

@@ -6,6 +6,12 @@ import numpy as np
 import pandas as pd
 import pytest
 
+from elsa_hitl.evaluation.environment import (
+    contract_frame,
+    participant_reference_values,
+    walk,
+    walk_many,
+)
 from elsa_hitl.gait.extract import ExtractSettings, extract_participant
 from elsa_hitl.gait.features import FEATURES
 from elsa_hitl.rawdata import read_raw, write_raw
@@ -13,12 +19,6 @@ from elsa_hitl.sim.participant import simulate_block
 from elsa_hitl.sim.protocol import random_schedule
 from elsa_hitl.sim.recording import acquire_virtual, virtual_config
 from elsa_hitl.sim.truth import RewardConfig, noise_free_response, reference_features
-from elsa_hitl.evaluation.environment import (
-    contract_frame,
-    participant_reference_values,
-    walk,
-    walk_many,
-)
 
 N_BLOCKS, CYCLES = 3, 16
 

@@ -179,10 +179,11 @@ def simulate_cycles(
     m = inputs.mass_kg
     ctl, act, bod = controller, actuator, body
 
-    theta = np.zeros((n, n_steps))
-    omega = np.zeros((n, n_steps))
-    tau = np.zeros((n, n_steps))
-    fsm = np.zeros((n, n_steps), dtype=np.int8)
+    # time-major buffers (one contiguous row per step), transposed after the stance loop
+    theta_t = np.zeros((n_steps, n))
+    omega_t = np.zeros((n_steps, n))
+    tau_t = np.zeros((n_steps, n))
+    fsm_t = np.zeros((n_steps, n), dtype=np.int8)
 
     th = inputs.theta_hs.astype(float).copy()
     om = np.zeros(n)
@@ -213,8 +214,8 @@ def simulate_cycles(
     for j in range(n_stance_max):
         t = t_grid[j]
         write = t < t_stance
-        theta[write, j] = th[write]
-        omega[write, j] = om[write]
+        theta_t[j, write] = th[write]
+        omega_t[j, write] = om[write]
         tn = t + dt
         u = tn / t_stance
         w = inputs.load_gain * np.interp(np.clip(u, 0.0, 1.0), shapes.u, shapes.load_share)
@@ -290,12 +291,12 @@ def simulate_cycles(
             triggered, FSM_PUSH_OFF, np.where(rollover, FSM_ROLLOVER, FSM_EARLY_STANCE)
         )
         state = np.where(hold, FSM_SWING, state)
-        fsm[write, j] = state[write]
+        fsm_t[j, write] = state[write]
         if j == 0:
-            tau[:, 0] = np.where(hold, 0.0, kp * (th - ctl.theta_eq))
+            tau_t[0, :] = np.where(hold, 0.0, kp * (th - ctl.theta_eq))
         nxt = write & (tn < t_stance)
         jn = min(j + 1, n_steps - 1)
-        tau[nxt, jn] = new_tau[nxt]
+        tau_t[jn, nxt] = new_tau[nxt]
 
         # transitions, applied to cycles still in stance
         upd = write & ~hold
@@ -310,6 +311,8 @@ def simulate_cycles(
         at_target |= upd & reach
         th = np.where(write, new_th, th)
         om = np.where(write, new_om, om)
+
+    theta, omega, tau, fsm = theta_t.T, omega_t.T, tau_t.T, fsm_t.T
 
     # maximal plantarflexion after heel strike: minimum angle before the trigger (or 40 %)
     limit = np.where(np.isnan(t_trig), 0.4 * t_stance, t_trig)

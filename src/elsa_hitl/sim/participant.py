@@ -641,8 +641,68 @@ def simulate_block(
     )[0]
 
 
+def _nominal_inputs(cfg: VirtualParticipantConfig, q: FloatArray) -> CycleInputs:
+    """The nominal cycle (module docstring of `nominal_cycle_truth`) at each p of q (m, 3)."""
+    g = cfg.gait
+    m = q.shape[0]
+    ones = np.ones(m)
+    return CycleInputs(
+        stride_s=g.stride_s * ones,
+        stance_frac=g.stance_frac * ones,
+        d_plant=q[:, 0].copy(),
+        theta_trig=q[:, 1].copy(),
+        tau_lim=q[:, 2].copy(),
+        theta_hs=g.theta_hs_deg * ones,
+        theta_hs_next=g.theta_hs_deg * ones,
+        contact_angle=g.contact_angle_deg * ones,
+        progression_amp=g.progression_amp_deg * ones,
+        load_gain=ones.copy(),
+        mass_kg=g.mass_kg * ones,
+        missed_hs=np.zeros(m, bool),
+    )
+
+
+def nominal_cycle_truth_many(
+    cfgs: list[VirtualParticipantConfig], parameters: list[FloatArray], chunk: int = 512
+) -> list[dict[str, FloatArray]]:
+    """`nominal_cycle_truth` of several participants at once: parameters[i] (m_i, 3) for
+    cfgs[i]; all cycles go through one vectorised integration (`_integrate`)."""
+    shapes = stance_shapes(bundled_healthy_curves())
+    sets: list[CycleInputs] = []
+    owners: list[int] = []
+    for i, (cfg, p) in enumerate(zip(cfgs, parameters, strict=True)):
+        q = np.atleast_2d(np.asarray(p, dtype=float))
+        for lo in range(0, q.shape[0], chunk):
+            sets.append(_nominal_inputs(cfg, q[lo : lo + chunk]))
+            owners.append(i)
+    trajs = _integrate(sets, [cfgs[i] for i in owners], shapes, max_cycles=2048)
+    parts: list[list[dict[str, FloatArray]]] = [[] for _ in cfgs]
+    for inp, traj, i in zip(sets, trajs, owners, strict=True):
+        parts[i].append(_cycle_truth(traj, inp, cfgs[i].gait.mass_kg))
+    out = []
+    for got in parts:
+        got = got or [_cycle_truth_empty()]
+        out.append({key: np.concatenate([d[key] for d in got]) for key in got[0]})
+    return out
+
+
+def _cycle_truth_empty() -> dict[str, FloatArray]:
+    keys = (
+        "drop_deg",
+        "delay_s",
+        "peak_pf_velocity_dps",
+        "push_off_s",
+        "peak_torque_nm",
+        "energy_net_j",
+        "energy_generated_j",
+        "energy_j_per_kg",
+        "onset_pct",
+    )
+    return {k: np.zeros(0) for k in keys}
+
+
 def nominal_cycle_truth(
-    cfg: VirtualParticipantConfig, parameters: ArrayLike, chunk: int = 2048
+    cfg: VirtualParticipantConfig, parameters: ArrayLike
 ) -> dict[str, FloatArray]:
     """True per-cycle quantities (`_cycle_truth` keys) of the nominal cycle at each p (m, 3).
 
@@ -651,30 +711,7 @@ def nominal_cycle_truth(
     transient, no corruption, no sensor noise. Vectorised over p (one cycle per row).
     """
     p = np.atleast_2d(np.asarray(parameters, dtype=float))
-    g = cfg.gait
-    shapes = stance_shapes(bundled_healthy_curves())
-    parts: list[dict[str, FloatArray]] = []
-    for lo in range(0, p.shape[0], chunk):
-        q = p[lo : lo + chunk]
-        m = q.shape[0]
-        ones = np.ones(m)
-        inputs = CycleInputs(
-            stride_s=g.stride_s * ones,
-            stance_frac=g.stance_frac * ones,
-            d_plant=q[:, 0].copy(),
-            theta_trig=q[:, 1].copy(),
-            tau_lim=q[:, 2].copy(),
-            theta_hs=g.theta_hs_deg * ones,
-            theta_hs_next=g.theta_hs_deg * ones,
-            contact_angle=g.contact_angle_deg * ones,
-            progression_amp=g.progression_amp_deg * ones,
-            load_gain=ones.copy(),
-            mass_kg=g.mass_kg * ones,
-            missed_hs=np.zeros(m, bool),
-        )
-        traj = simulate_cycles(inputs, shapes, cfg.controller, cfg.actuator, cfg.body)
-        parts.append(_cycle_truth(traj, inputs, g.mass_kg))
-    return {key: np.concatenate([d[key] for d in parts]) for key in parts[0]}
+    return nominal_cycle_truth_many([cfg], [p])[0]
 
 
 def noise_free_block_scores(

@@ -46,7 +46,7 @@ from scipy.optimize import minimize
 
 from elsa_hitl.device import TABLE_5_2
 from elsa_hitl.sim.cohort import Member
-from elsa_hitl.sim.participant import VirtualParticipantConfig, nominal_cycle_truth
+from elsa_hitl.sim.participant import VirtualParticipantConfig, nominal_cycle_truth_many
 from elsa_hitl.sim.ratings import FeltGait, noise_free_scores
 
 FloatArray = NDArray[np.float64]
@@ -62,8 +62,9 @@ FEATURE_KEYS = (
 )
 """`_cycle_truth` keys of f1..f6 (Table 5.1)."""
 BUNDLED_REFERENCES = "references_moreira2021_P1.csv"
-GRID_SHAPE = (11, 9, 11)
-"""Dense grid of the box: d_plant every 0.05, theta_trig every 1 deg, tau_lim every 5 N m."""
+GRID_SHAPE = (6, 5, 6)
+"""Grid of the box for the scales and the search's start: d_plant every 0.1, theta_trig every
+2 deg, tau_lim every 10 N m (bounds included); the search refines it (see `_search`)."""
 
 
 @dataclass(frozen=True)
@@ -112,7 +113,11 @@ def _config(participant: Participant) -> VirtualParticipantConfig:
 def reference_features(participant: Participant) -> FloatArray:
     """f_ref (6,) in the participant's units: bundled Moreira P1 at the nearest speed, times the
     nominal stride (f2, f4: % -> s; f3: deg/% -> deg/s) and the mass (f5, f6)."""
-    cfg = _config(participant)
+    return np.array(_references(_config(participant)))
+
+
+@functools.lru_cache(maxsize=1024)
+def _references(cfg: VirtualParticipantConfig) -> tuple[float, ...]:
     with (resources.files("elsa_hitl") / "resources" / BUNDLED_REFERENCES).open("r") as fh:
         table = pd.read_csv(fh)
     speeds = np.array(sorted(table["speed_kmh"].unique()), dtype=float)
@@ -128,7 +133,7 @@ def reference_features(participant: Participant) -> FloatArray:
         "f6": mass,
     }
     values = ref["value"].astype(float)
-    return np.array([float(values[f]) * scale[f] for f in scale])
+    return tuple(float(values[f]) * scale[f] for f in scale)
 
 
 def _as_p(parameters: ArrayLike) -> FloatArray:
@@ -141,17 +146,25 @@ def _as_p(parameters: ArrayLike) -> FloatArray:
     return p
 
 
+def _responses(
+    cfgs: list[VirtualParticipantConfig], parameters: list[FloatArray]
+) -> list[tuple[FloatArray, FloatArray, FloatArray]]:
+    """(f (m_i, 6), C (m_i,), A (m_i,)) per participant, all cycles in one integration."""
+    truths = nominal_cycle_truth_many(cfgs, parameters)
+    out = []
+    for cfg, p, tr in zip(cfgs, parameters, truths, strict=True):
+        f = np.column_stack([tr[k] for k in FEATURE_KEYS])
+        felt = FeltGait(tr["drop_deg"], tr["onset_pct"], tr["energy_j_per_kg"])
+        c, a = noise_free_scores(p, felt, cfg.preference, cfg.scale)
+        out.append((f, c, a))
+    return out
+
+
 def noise_free_response(
     participant: Participant, parameters: ArrayLike
 ) -> tuple[FloatArray, FloatArray, FloatArray]:
     """Noise-free features f (m, 6) and latent comfort, assistance (m,) at each p (m, 3)."""
-    cfg = _config(participant)
-    p = _as_p(parameters)
-    tr = nominal_cycle_truth(cfg, p)
-    f = np.column_stack([tr[k] for k in FEATURE_KEYS])
-    felt = FeltGait(tr["drop_deg"], tr["onset_pct"], tr["energy_j_per_kg"])
-    c, a = noise_free_scores(p, felt, cfg.preference, cfg.scale)
-    return f, c, a
+    return _responses([_config(participant)], [_as_p(parameters)])[0]
 
 
 def noise_free_states(participant: Participant, parameters: ArrayLike) -> FloatArray:
@@ -168,10 +181,22 @@ def box_grid(shape: tuple[int, int, int] = GRID_SHAPE) -> FloatArray:
     return np.column_stack([m.ravel() for m in mesh])
 
 
-@functools.lru_cache(maxsize=256)
+_GRID_CACHE: dict[VirtualParticipantConfig, tuple[FloatArray, FloatArray, FloatArray]] = {}
+
+
+def _fill_grid(cfgs: list[VirtualParticipantConfig]) -> None:
+    """States, comfort and assistance on the box grid of several participants, one integration."""
+    todo = list(dict.fromkeys(c for c in cfgs if c not in _GRID_CACHE))
+    if not todo:
+        return
+    grid = box_grid()
+    for cfg, (f, c, a) in zip(todo, _responses(todo, [grid] * len(todo)), strict=True):
+        _GRID_CACHE[cfg] = (f - reference_features(cfg)[None, :], c, a)
+
+
 def _grid_response(cfg: VirtualParticipantConfig) -> tuple[FloatArray, FloatArray, FloatArray]:
-    s_f, c, a = noise_free_response(cfg, box_grid())
-    return s_f - reference_features(cfg)[None, :], c, a
+    _fill_grid([cfg])
+    return _GRID_CACHE[cfg]
 
 
 def truth_scales(participant: Participant) -> TruthScales:
@@ -218,7 +243,7 @@ def _grid_objective(cfg: VirtualParticipantConfig, config: RewardConfig) -> Floa
 
 def _unit(p: FloatArray) -> FloatArray:
     lo, hi = TABLE_5_2.lower, TABLE_5_2.upper
-    return (p - lo) / (hi - lo)
+    return np.asarray((p - lo) / (hi - lo), dtype=float)
 
 
 def _box(u: FloatArray) -> FloatArray:
@@ -226,82 +251,145 @@ def _box(u: FloatArray) -> FloatArray:
     return np.asarray(lo + np.clip(u, 0.0, 1.0) * (hi - lo), dtype=float)
 
 
-def _extremum(
-    participant: Participant,
+def _pattern(n: int) -> FloatArray:
+    axis = np.linspace(-1.0, 1.0, n)
+    return np.stack(np.meshgrid(axis, axis, axis, indexing="ij"), -1).reshape(-1, 3)
+
+
+def _search(
+    cfgs: list[VirtualParticipantConfig],
+    config: RewardConfig,
+    n_starts: int = 2,
+    zoom_steps: int = 6,
+    polish_evals: int = 0,
+) -> list[tuple[tuple[float, ...], float, tuple[float, ...], float]]:
+    """(p*, J*, p_min, J_min) per participant: grid, then a vectorised zoom, then optionally a
+    bounded scipy polish.
+
+    From the best `n_starts` grid points (of J for the maximum, of -J for the minimum) a
+    pattern search contracts around its best point: first a 5 x 5 x 5 pattern spanning one
+    grid step either way, then 3 x 3 x 3 patterns halving their spacing each step
+    (`zoom_steps` in all; final spacing about 1/100 of the grid step), clipped to the box.
+    Every participant's, start's and extremum's candidates of one step go into one vectorised
+    integration, which is what makes a cohort's truth cheap. `polish_evals` > 0 adds a bounded
+    scipy Nelder-Mead polish per extremum (one integration per evaluation, so slow); the best
+    value seen anywhere is kept.
+    """
+    grid = box_grid()
+    u_grid = _unit(grid)
+    step = 1.0 / (np.array(GRID_SHAPE, dtype=float) - 1.0)
+    # state: per (participant, sign) the current centres (n_starts, 3) and best so far
+    jobs: list[tuple[int, float]] = [(i, sg) for i in range(len(cfgs)) for sg in (1.0, -1.0)]
+    centres: dict[tuple[int, float], FloatArray] = {}
+    best: dict[tuple[int, float], tuple[FloatArray, float]] = {}
+    for i, sg in jobs:
+        vals = sg * _grid_objective(cfgs[i], config)
+        order = np.argsort(-vals, kind="stable")[:n_starts]
+        centres[(i, sg)] = u_grid[order]
+        best[(i, sg)] = (grid[order[0]], float(vals[order[0]]))
+    for z in range(zoom_steps):
+        offs, h = (_pattern(5), step) if z == 0 else (_pattern(3), step / 2.0**z)
+        cand_u = {
+            job: np.clip(c[:, None, :] + offs[None, :, :] * h, 0.0, 1.0)
+            for job, c in centres.items()
+        }
+        # one integration for every participant: both extrema share the candidates' cycles
+        per_member = [
+            np.concatenate([_box(cand_u[(i, sg)].reshape(-1, 3)) for sg in (1.0, -1.0)])
+            for i in range(len(cfgs))
+        ]
+        resp = _responses(cfgs, per_member)
+        for i, (f, c, a) in enumerate(resp):
+            j_all = reward_from(
+                f - reference_features(cfgs[i])[None, :], c, a, truth_scales(cfgs[i]), config
+            )
+            n_half = j_all.shape[0] // 2
+            for half, sg in enumerate((1.0, -1.0)):
+                v = (sg * j_all[half * n_half : (half + 1) * n_half]).reshape(n_starts, -1)
+                pts = per_member[i][half * n_half : (half + 1) * n_half].reshape(n_starts, -1, 3)
+                k = np.argmax(v, axis=1)
+                centres[(i, sg)] = _unit(pts[np.arange(n_starts), k])
+                r = int(np.argmax(v[np.arange(n_starts), k]))
+                if v[r, k[r]] > best[(i, sg)][1]:
+                    best[(i, sg)] = (pts[r, k[r]].copy(), float(v[r, k[r]]))
+    if polish_evals > 0:
+        for i, sg in jobs:
+            best[(i, sg)] = _polish(cfgs[i], config, sg, *best[(i, sg)], polish_evals, step)
+    return [
+        (
+            tuple(float(x) for x in best[(i, 1.0)][0]),
+            best[(i, 1.0)][1],
+            tuple(float(x) for x in best[(i, -1.0)][0]),
+            -best[(i, -1.0)][1],
+        )
+        for i in range(len(cfgs))
+    ]
+
+
+def _polish(
+    cfg: VirtualParticipantConfig,
     config: RewardConfig,
     sign: float,
-    zoom_steps: int = 4,
-    polish_evals: int = 24,
+    p0: FloatArray,
+    v0: float,
+    max_evals: int,
+    step: FloatArray,
 ) -> tuple[FloatArray, float]:
-    """Maximum (sign +1) or minimum (sign -1) of J over the box.
+    """Bounded scipy Nelder-Mead from p0 (value sign * J = v0); keeps the better point."""
 
-    Dense grid; then around the best few grid points a vectorised zoom (a 5 x 5 x 5 pattern
-    halving its spacing `zoom_steps` times, clipped to the box); then a bounded scipy
-    Nelder-Mead polish of at most `polish_evals` evaluations from the best point. The best
-    value seen anywhere is returned.
-    """
+    def neg(u: FloatArray) -> float:
+        return -float(sign * objective(cfg, config, _box(u)[None, :])[0])
+
+    u0 = _unit(p0)
+    simplex = u0[None, :] + np.vstack([np.zeros(3), np.diag(np.where(u0 > 0.5, -1, 1) * step / 8)])
+    res = minimize(
+        neg,
+        u0,
+        method="Nelder-Mead",
+        bounds=[(0.0, 1.0)] * 3,
+        options={"maxfev": max_evals, "xatol": 1e-4, "fatol": 1e-7, "initial_simplex": simplex},
+    )
+    if -float(res.fun) > v0:
+        return _box(np.asarray(res.x, dtype=float)), -float(res.fun)
+    return p0, v0
+
+
+_TRUTH_CACHE: dict[
+    tuple[VirtualParticipantConfig, RewardConfig],
+    tuple[tuple[float, ...], float, tuple[float, ...], float],
+] = {}
+
+
+def solve(participants: list[Participant], config: RewardConfig) -> None:
+    """Find (and cache) the optimum and worst point of several participants at once; later
+    `optimum` / `worst` / `regret` calls for them are free. One vectorised search for all."""
+    cfgs = [_config(p) for p in participants]
+    todo = list(dict.fromkeys(c for c in cfgs if (c, config) not in _TRUTH_CACHE))
+    if not todo:
+        return
+    _fill_grid(todo)
+    for cfg, res in zip(todo, _search(todo, config), strict=True):
+        _TRUTH_CACHE[(cfg, config)] = res
+
+
+def _solved(
+    participant: Participant, config: RewardConfig
+) -> tuple[tuple[float, ...], float, tuple[float, ...], float]:
     cfg = _config(participant)
-    grid = box_grid()
-    vals = sign * _grid_objective(cfg, config)
-    best_p, best_v = grid[int(np.argmax(vals))], float(np.max(vals))
-    step = 1.0 / (np.array(GRID_SHAPE, dtype=float) - 1.0)
-    centres = np.array([_unit(q) for q in grid[np.argsort(-vals)[:3]]])
-    offs = np.stack(np.meshgrid(*[np.linspace(-1, 1, 5)] * 3, indexing="ij"), -1).reshape(-1, 3)
-    h = step.copy()
-    for _ in range(zoom_steps):
-        # all starts in one vectorised call
-        cand = _box((centres[:, None, :] + offs[None, :, :] * h[None, None, :]).reshape(-1, 3))
-        v = (sign * objective(cfg, config, cand)).reshape(len(centres), -1)
-        j = np.argmax(v, axis=1)
-        k = int(np.argmax(v.max(axis=1)))
-        if v[k, j[k]] > best_v:
-            best_p, best_v = cand.reshape(len(centres), -1, 3)[k, j[k]], float(v[k, j[k]])
-        centres = np.array(
-            [_unit(cand.reshape(len(centres), -1, 3)[i, j[i]]) for i in range(len(centres))]
-        )
-        h = h / 2.0
-    if polish_evals > 0:
-
-        def neg(u: FloatArray) -> float:
-            return -float(sign * objective(cfg, config, _box(u)[None, :])[0])
-
-        res = minimize(
-            neg,
-            _unit(best_p),
-            method="Nelder-Mead",
-            bounds=[(0.0, 1.0)] * 3,
-            options={
-                "maxfev": polish_evals,
-                "xatol": 1e-3,
-                "fatol": 1e-6,
-                "initial_simplex": _unit(best_p)[None, :]
-                + np.vstack(
-                    [np.zeros(3), np.diag(np.where(_unit(best_p) > 0.5, -1, 1) * step / 4)]
-                ),
-            },
-        )
-        if -res.fun > best_v:
-            best_p, best_v = _box(np.asarray(res.x, dtype=float)), float(-res.fun)
-    return np.asarray(best_p, dtype=float), sign * best_v
-
-
-@functools.lru_cache(maxsize=1024)
-def _optimum_cached(
-    cfg: VirtualParticipantConfig, config: RewardConfig, sign: float
-) -> tuple[tuple[float, ...], float]:
-    p, v = _extremum(cfg, config, sign)
-    return tuple(float(x) for x in p), v
+    if (cfg, config) not in _TRUTH_CACHE:
+        solve([cfg], config)
+    return _TRUTH_CACHE[(cfg, config)]
 
 
 def optimum(participant: Participant, config: RewardConfig) -> tuple[FloatArray, float]:
-    """(p*, J*): the maximiser of J over the box and its value (cached per participant)."""
-    p, v = _optimum_cached(_config(participant), config, 1.0)
+    """(p*, J*): the maximiser of J over the box and its value (cached; `solve` batches)."""
+    p, v, _, _ = _solved(participant, config)
     return np.array(p), v
 
 
 def worst(participant: Participant, config: RewardConfig) -> tuple[FloatArray, float]:
     """(p_min, J_min): the minimiser of J over the box and its value (cached)."""
-    p, v = _optimum_cached(_config(participant), config, -1.0)
+    _, _, p, v = _solved(participant, config)
     return np.array(p), v
 
 

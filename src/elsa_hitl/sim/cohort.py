@@ -78,7 +78,7 @@ class Population:
     2013)."""
     variability_tf: Range = (1.2, 2.0)
     """The same multiplier, transfemoral [-] (stride CV 3-5 %)."""
-    d_pref: Range = (-0.05, 0.6)
+    d_pref: Range = (-0.15, 0.65)
     """Preferred plantarflexion damping [N m/(deg/s)]; reaches beyond Table 5.2 (0-0.5) so that
     some participants want a bound (Zhang et al. 2017: individual optima differ widely)."""
     d_width: Range = (0.15, 0.35)
@@ -89,10 +89,10 @@ class Population:
     """Push-off onset that feels well timed [% of cycle]."""
     onset_width_pct: Range = (8.0, 16.0)
     """Timing tolerance [% of cycle]."""
-    pushy_j_per_kg: Range = (0.12, 0.3)
+    pushy_j_per_kg: Range = (0.09, 0.26)
     """Tolerance of assistance: push-off energy above which it feels pushy [J/kg]; above about
     0.21 J/kg (what 60 N m delivers) the participant never feels pushed."""
-    w_pushy: Range = (0.6, 2.0)
+    w_pushy: Range = (0.8, 2.5)
     """Weight of pushiness [-]."""
     assist_mid_j_per_kg: Range = (0.08, 0.16)
     """Energy felt as half of full assistance [J/kg]."""
@@ -112,12 +112,13 @@ class Population:
     """Repeat-rating noise [points] (design: about half to one point)."""
     noisy_sd: Range = (1.2, 1.8)
     """Rating noise of a ``noisy`` rater [points]."""
-    p_flat: float = 0.15
-    """Probability of the ``flat`` archetype: widths x 2.5, weights x 0.4."""
-    p_narrow: float = 0.15
-    """Probability of the ``narrow`` archetype: widths x 0.5, weights x 1.5."""
-    p_noisy: float = 0.2
-    """Probability of the ``noisy`` archetype."""
+    flat_at: tuple[int, int] = (3, 7)
+    """Members i with i % 7 == 3 are ``flat``: widths x 2.5, weights x 0.4 (assigned by index,
+    not drawn, so that every cohort of 10 or more has each kind of hard participant)."""
+    narrow_at: tuple[int, int] = (5, 7)
+    """Members i with i % 7 == 5 are ``narrow``: widths x 0.5, weights x 1.5."""
+    noisy_at: tuple[int, int] = (2, 5)
+    """Members i with i % 5 == 2 are ``noisy`` raters (noise from noisy_sd)."""
 
 
 @dataclass(frozen=True)
@@ -148,9 +149,9 @@ def draw_member(index: int, rng: np.random.Generator, pop: Population, seed: int
     base = virtual_config()
     level: Level = "transfemoral" if rng.random() < pop.share_transfemoral else "transtibial"
     tf = level == "transfemoral"
-    flat = bool(rng.random() < pop.p_flat)
-    narrow = (not flat) and bool(rng.random() < pop.p_narrow)
-    noisy = bool(rng.random() < pop.p_noisy)
+    flat = index % pop.flat_at[1] == pop.flat_at[0]
+    narrow = (not flat) and index % pop.narrow_at[1] == pop.narrow_at[0]
+    noisy = index % pop.noisy_at[1] == pop.noisy_at[0]
     archetypes = tuple(
         name for name, on in zip(ARCHETYPES, (flat, narrow, noisy), strict=True) if on
     )

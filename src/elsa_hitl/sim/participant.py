@@ -678,11 +678,40 @@ def nominal_cycle_truth_many(
     trajs = _integrate(sets, [cfgs[i] for i in owners], shapes, max_cycles=2048)
     parts: list[list[dict[str, FloatArray]]] = [[] for _ in cfgs]
     for inp, traj, i in zip(sets, trajs, owners, strict=True):
-        parts[i].append(_cycle_truth(traj, inp, cfgs[i].gait.mass_kg))
+        parts[i].append(_absent_push_off(traj, inp, _cycle_truth(traj, inp, cfgs[i].gait.mass_kg)))
     out = []
     for got in parts:
         got = got or [_cycle_truth_empty()]
         out.append({key: np.concatenate([d[key] for d in got]) for key in got[0]})
+    return out
+
+
+def _absent_push_off(
+    traj: CycleTrajectories, inputs: CycleInputs, truth: dict[str, FloatArray]
+) -> dict[str, FloatArray]:
+    """Nominal cycles whose dorsiflexion never reaches theta_trig have no push-off: their
+    drop is the drop to the deepest angle of early stance, push-off "starts" at toe-off
+    (delay = toe-off - MPA, onset = toe-off in % of the cycle) and its velocity, duration,
+    torque and energies are zero (instead of the session truth's NaN)."""
+    none = np.isnan(traj.t_trigger)
+    if not none.any():
+        return truth
+    out = dict(truth)
+    n = traj.theta.shape[0]
+    j_mpa = np.rint(np.nan_to_num(traj.t_mpa) / traj.dt).astype(int)
+    drop = traj.theta[np.arange(n), j_mpa] - traj.theta[:, 0]
+    out["drop_deg"] = np.where(none, drop, truth["drop_deg"])
+    out["delay_s"] = np.where(none, traj.t_toe_off - traj.t_mpa, truth["delay_s"])
+    out["onset_pct"] = np.where(none, 100.0 * traj.t_toe_off / inputs.stride_s, truth["onset_pct"])
+    for key in (
+        "peak_pf_velocity_dps",
+        "push_off_s",
+        "peak_torque_nm",
+        "energy_net_j",
+        "energy_generated_j",
+        "energy_j_per_kg",
+    ):
+        out[key] = np.where(none, 0.0, truth[key])
     return out
 
 
@@ -708,7 +737,8 @@ def nominal_cycle_truth(
 
     The nominal cycle is the participant's unperturbed gait: mean stride, stance share,
     progression, contact and heel-strike angles, unit load, no fatigue drift, no adaptation
-    transient, no corruption, no sensor noise. Vectorised over p (one cycle per row).
+    transient, no corruption, no sensor noise. Vectorised over p (one cycle per row). Where
+    the trigger angle is never reached the push-off is absent (`_absent_push_off`).
     """
     p = np.atleast_2d(np.asarray(parameters, dtype=float))
     return nominal_cycle_truth_many([cfg], [p])[0]

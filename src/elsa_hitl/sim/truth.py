@@ -260,7 +260,7 @@ def _search(
     cfgs: list[VirtualParticipantConfig],
     config: RewardConfig,
     n_starts: int = 2,
-    zoom_steps: int = 6,
+    zoom_steps: int = 8,
     polish_evals: int = 0,
 ) -> list[tuple[tuple[float, ...], float, tuple[float, ...], float]]:
     """(p*, J*, p_min, J_min) per participant: grid, then a vectorised zoom, then optionally a
@@ -269,7 +269,7 @@ def _search(
     From the best `n_starts` grid points (of J for the maximum, of -J for the minimum) a
     pattern search contracts around its best point: first a 5 x 5 x 5 pattern spanning one
     grid step either way, then 3 x 3 x 3 patterns halving their spacing each step
-    (`zoom_steps` in all; final spacing about 1/100 of the grid step), clipped to the box.
+    (`zoom_steps` in all; final spacing 1/128 of the grid step), clipped to the box.
     Every participant's, start's and extremum's candidates of one step go into one vectorised
     integration, which is what makes a cohort's truth cheap. `polish_evals` > 0 adds a bounded
     scipy Nelder-Mead polish per extremum (one integration per evaluation, so slow); the best
@@ -409,7 +409,8 @@ def regret(participant: Participant, config: RewardConfig, parameters: ArrayLike
 
 
 def truth_summary(participant: Participant, config: RewardConfig) -> dict[str, Any]:
-    """p*, J*, the worst point, J's range and which bounds p* sits on (for tables)."""
+    """p*, J*, J_min, J's range, which bounds p* sits on, and how flat the optimum is
+    (near_share: the share of the start grid within 10 % regret of it)."""
     p_star, j_star = optimum(participant, config)
     _, j_min = worst(participant, config)
     lo, hi = TABLE_5_2.lower, TABLE_5_2.upper
@@ -419,8 +420,11 @@ def truth_summary(participant: Participant, config: RewardConfig) -> dict[str, A
         for i, name in enumerate(("d_plant", "theta_trig", "tau_lim"))
         if p_star[i] <= lo[i] + tol[i] or p_star[i] >= hi[i] - tol[i]
     ]
+    cfg = _config(participant)
+    span = j_star - j_min
+    grid_regret = (j_star - _grid_objective(cfg, config)) / span if span > 0 else np.zeros(1)
     return {
-        "participant": _config(participant).participant_id,
+        "participant": cfg.participant_id,
         "d_plant_star": float(p_star[0]),
         "theta_trig_star": float(p_star[1]),
         "tau_lim_star": float(p_star[2]),
@@ -429,4 +433,5 @@ def truth_summary(participant: Participant, config: RewardConfig) -> dict[str, A
         "J_range": j_star - j_min,
         "on_bounds": ",".join(on),
         "interior": not on,
+        "near_share": float(np.mean(grid_regret <= 0.1)),
     }

@@ -46,7 +46,7 @@ from elsa_hitl.sim.participant import (
     participant_info,
     simulate_blocks,
 )
-from elsa_hitl.sim.truth import RewardConfig, TruthScales, reward_from, truth_scales
+from elsa_hitl.sim.truth import RewardConfig, TruthScales, prepare, reward_from, truth_scales
 
 FloatArray = NDArray[np.float64]
 Participant = Member | VirtualParticipantConfig
@@ -187,6 +187,7 @@ def walk_many(
     block / n_blocks the position in the session (fatigue drift; see `simulate_blocks`).
     The simulation is vectorised over all blocks; each result equals `walk` of that block."""
     cfgs = [_config(p) for p in participants]
+    prepare(cfgs)  # the truth's fixed scales of every participant, in one integration
     sims = simulate_blocks(cfgs, parameters, rngs, previous, block, n_blocks)
     k = np.broadcast_to(np.asarray(block, dtype=int), (len(sims),))
     return [measure(cfgs[i], sims[i], int(k[i]), settings) for i in range(len(sims))]

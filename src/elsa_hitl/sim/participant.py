@@ -353,10 +353,9 @@ def _finish_block(
         }
     )
     sel = slice(1, n_c + 1)
-    c = pd.DataFrame({key: val[sel] for key, val in truth.items()})
-    c.insert(0, "cycle", np.arange(n_c))
-    c.insert(0, "block", k)
-    c["t_hs"] = hs[sel] - t0
+    cols: dict[str, Any] = {"block": np.full(n_c, k, dtype=np.int64), "cycle": np.arange(n_c)}
+    cols.update({key: val[sel] for key, val in truth.items()})
+    cols["t_hs"] = hs[sel] - t0
     for name, arr in (
         ("t_mpa", traj.t_mpa),
         ("t_po_start", traj.t_trigger),
@@ -364,18 +363,20 @@ def _finish_block(
         ("t_po_end", traj.t_po_end),
         ("t_toe_off", traj.t_toe_off),
     ):
-        c[name] = hs[sel] - t0 + arr[sel]
-    c["stride_s"] = inputs.stride_s[sel]
-    c["corruption"] = kinds[sel]
+        cols[name] = hs[sel] - t0 + arr[sel]
+    cols["stride_s"] = inputs.stride_s[sel]
+    cols["corruption"] = kinds[sel]
     # the stride before a missed heel strike loses its end event too
-    nxt_missed = np.r_[kinds[2 : n_c + 2] == "missed_hs"]
-    c["next_hs_missed"] = nxt_missed
-    rated = c.iloc[-prot.rated_cycles :]
-    clean = rated[rated["corruption"] != "missed_hs"]
+    cols["next_hs_missed"] = np.r_[kinds[2 : n_c + 2] == "missed_hs"]
+    c = pd.DataFrame(cols)
+    # felt gait: mean over the rated cycles that had a heel strike
+    r = prot.rated_cycles
+    rated = slice(n_c - r, n_c) if 0 < r <= n_c else slice(0, n_c)  # as iloc[-r:]
+    clean = kinds[sel][rated] != "missed_hs"
     felt = (
-        float(np.nanmean(clean["drop_deg"])),
-        float(np.nanmean(clean["onset_pct"])),
-        float(np.nanmean(clean["energy_j_per_kg"])),
+        float(np.nanmean(truth["drop_deg"][sel][rated][clean])),
+        float(np.nanmean(truth["onset_pct"][sel][rated][clean])),
+        float(np.nanmean(truth["energy_j_per_kg"][sel][rated][clean])),
     )
     return table, c, felt
 

@@ -194,6 +194,11 @@ def _fill_grid(cfgs: list[VirtualParticipantConfig]) -> None:
         _GRID_CACHE[cfg] = (f - reference_features(cfg)[None, :], c, a)
 
 
+def prepare(participants: list[Participant]) -> None:
+    """Compute (and cache) the fixed scales of several participants in one integration."""
+    _fill_grid([_config(p) for p in participants])
+
+
 def _grid_response(cfg: VirtualParticipantConfig) -> tuple[FloatArray, FloatArray, FloatArray]:
     _fill_grid([cfg])
     return _GRID_CACHE[cfg]

@@ -37,6 +37,7 @@ from __future__ import annotations
 import functools
 from dataclasses import dataclass, field
 from importlib import resources
+from collections.abc import Sequence
 from typing import Any
 
 import numpy as np
@@ -194,7 +195,7 @@ def _fill_grid(cfgs: list[VirtualParticipantConfig]) -> None:
         _GRID_CACHE[cfg] = (f - reference_features(cfg)[None, :], c, a)
 
 
-def prepare(participants: list[Participant]) -> None:
+def prepare(participants: Sequence[Participant]) -> None:
     """Compute (and cache) the fixed scales of several participants in one integration."""
     _fill_grid([_config(p) for p in participants])
 
@@ -365,7 +366,7 @@ _TRUTH_CACHE: dict[
 ] = {}
 
 
-def solve(participants: list[Participant], config: RewardConfig) -> None:
+def solve(participants: Sequence[Participant], config: RewardConfig) -> None:
     """Find (and cache) the optimum and worst point of several participants at once; later
     `optimum` / `worst` / `regret` calls for them are free. One vectorised search for all."""
     cfgs = [_config(p) for p in participants]
@@ -440,3 +441,9 @@ def truth_summary(participant: Participant, config: RewardConfig) -> dict[str, A
         "interior": not on,
         "near_share": float(np.mean(grid_regret <= 0.1)),
     }
+
+
+def optima_table(participants: Sequence[Participant], config: RewardConfig) -> pd.DataFrame:
+    """`truth_summary` of every participant (one batched search), one row each (for the book)."""
+    solve(participants, config)
+    return pd.DataFrame([truth_summary(p, config) for p in participants])

@@ -35,9 +35,9 @@ Only evaluation code may import this module (import-linter contract in pyproject
 from __future__ import annotations
 
 import functools
+from collections.abc import Sequence
 from dataclasses import dataclass, field
 from importlib import resources
-from collections.abc import Sequence
 from typing import Any
 
 import numpy as np

@@ -210,31 +210,69 @@ def simulate_cycles(
         )
         return phi0 + amp * (base + extra)
 
+    c = dt * k_conv / bod.push_off_inertia
+    l_heel_c = l_heel if np.ndim(l_heel) == 0 else np.asarray(l_heel)[None, :]
+    chunk = 64
+
+    def drive_terms(j0: int, j1: int) -> dict[str, FloatArray]:
+        """The state-independent terms of steps j0..j1-1 at once (rows: steps, columns:
+        cycles), with the same operations in the same order as a step would do them."""
+        t = t_grid[j0:j1][:, None]
+        tn = t_grid[j0:j1][:, None] + dt
+        u = tn / t_stance[None, :]
+        uc = np.clip(u, 0.0, 1.0)
+        w = inputs.load_gain[None, :] * np.interp(uc, shapes.u, shapes.load_share)
+        phi = progression(u)
+        phidot = (phi - progression(t / t_stance[None, :])) / dt
+        lever = l_heel_c * np.clip(1.0 - u / shapes.u_cop_at_ankle, 0.0, 1.0)
+        x_cop = -l_heel_c + (l_heel_c + bod.l_fore) * uc
+        m_pass = w * m[None, :] * GRAVITY * x_cop
+        return {
+            "phi": phi,
+            "body_drive0": kb * phi + bb * phidot,
+            "m_fore": w * m[None, :] * GRAVITY * bod.l_fore,
+            "m_heel": -w * m[None, :] * GRAVITY * lever,
+            "den_o": 1.0
+            + c
+            * bod.push_off_damping
+            * (
+                bod.unloaded_damping_share
+                + (1.0 - bod.unloaded_damping_share) * np.clip(w, 0.0, 1.0)
+            ),
+            "m_pass": m_pass,
+            "th_hold": inputs.theta_hs[None, :] + m_pass / bod.hold_stiffness,
+        }
+
+    terms: dict[str, FloatArray] = {}
+    # per-cycle denominators of the implicit steps (same operations, same order)
+    den_h = ctl.k_plant + inputs.d_plant / dt
+    den_f_dors = kb + bb / dt + ctl.k_dors + ctl.d_dors / dt
+    den_f_plant = kb + bb / dt + ctl.k_plant + inputs.d_plant / dt
     # sample j = state at t_j; each step solves the state at t_{j+1} implicitly
     for j in range(n_stance_max):
+        if j % chunk == 0:
+            terms = drive_terms(j, min(j + chunk, n_stance_max))
+        r = j % chunk
         t = t_grid[j]
         write = t < t_stance
         theta_t[j, write] = th[write]
         omega_t[j, write] = om[write]
         tn = t + dt
-        u = tn / t_stance
-        w = inputs.load_gain * np.interp(np.clip(u, 0.0, 1.0), shapes.u, shapes.load_share)
-        phi = progression(u)
-        phidot = (phi - progression(t / t_stance)) / dt
-        m_fore = w * m * GRAVITY * bod.l_fore
+        phi = terms["phi"][r]
+        m_fore = terms["m_fore"][r]
 
         # heel rocker (FSM 1): quasi-static Eq. 3.1 against the heel-lever moment
         kp, dp = ctl.k_plant, inputs.d_plant
-        lever = l_heel * np.clip(1.0 - u / shapes.u_cop_at_ankle, 0.0, 1.0)
-        m_heel = -w * m * GRAVITY * lever
-        th_h = (m_heel + kp * ctl.theta_eq + dp * th / dt) / (kp + dp / dt)
+        m_heel = terms["m_heel"][r]
+        th_h = (m_heel + kp * ctl.theta_eq + dp * th / dt) / den_h
         lands = ~foot_flat & (th_h <= phi)
         flat = foot_flat | lands
         # foot flat before the trigger: Eq. 3.1 (plantar gains in FSM 1, dorsi gains in FSM 2)
         k_i = np.where(rollover, ctl.k_dors, kp)
         d_i = np.where(rollover, ctl.d_dors, dp)
-        body_drive = kb * phi + bb * phidot + bb * th / dt
-        th_f = (body_drive + k_i * ctl.theta_eq + d_i * th / dt) / (kb + bb / dt + k_i + d_i / dt)
+        body_drive = terms["body_drive0"][r] + bb * th / dt
+        den_f = np.where(rollover, den_f_dors, den_f_plant)
+        th_f = (body_drive + k_i * ctl.theta_eq + d_i * th / dt) / den_f
         tau_f = k_i * (th_f - ctl.theta_eq) + d_i * (th_f - th) / dt
         # push-off (FSM 3): parallel spring + time-based motor torque capped at tau_lim
         ramp = np.clip((tn - t_trig) / ctl.rise_time_s, 0.0, 1.0)
@@ -251,18 +289,9 @@ def simulate_cycles(
         lifts = triggered & flat & ~heel_off & (tau_p > m_fore)
         # forefoot rocker (heel off): dynamics against the vaulted body
         free = heel_off | lifts
-        c = dt * k_conv / bod.push_off_inertia
         drive = m_fore - _spring(th, act) - motor
         om_start = np.where(lifts, np.minimum(om, 0.0), om)
-        om_o = (om_start + c * drive) / (
-            1.0
-            + c
-            * bod.push_off_damping
-            * (
-                bod.unloaded_damping_share
-                + (1.0 - bod.unloaded_damping_share) * np.clip(w, 0.0, 1.0)
-            )
-        )
+        om_o = (om_start + c * drive) / terms["den_o"][r]
         om_o = np.maximum(om_o, -act.max_velocity)
         th_o = th + om_o * dt
         reach = free & (at_target | (th_o <= ctl.theta_tar))
@@ -280,9 +309,8 @@ def simulate_cycles(
         new_om = np.where(free, om_o, (new_th - th) / dt)
 
         # missed heel strike: the swing controller holds position against the rolling load
-        x_cop = -l_heel + (l_heel + bod.l_fore) * np.clip(u, 0.0, 1.0)
-        m_pass = w * m * GRAVITY * x_cop
-        th_hold = inputs.theta_hs + m_pass / bod.hold_stiffness
+        m_pass = terms["m_pass"][r]
+        th_hold = terms["th_hold"][r]
         new_th = np.where(hold, th_hold, new_th)
         new_om = np.where(hold, (th_hold - th) / dt, new_om)
         new_tau = np.where(hold, m_pass, new_tau)

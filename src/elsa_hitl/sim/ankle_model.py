@@ -264,8 +264,16 @@ def simulate_cycles(
         # heel rocker (FSM 1): quasi-static Eq. 3.1 against the heel-lever moment
         kp, dp = ctl.k_plant, inputs.d_plant
         m_heel = terms["m_heel"][r]
-        th_h = (m_heel + kp * ctl.theta_eq + dp * th / dt) / den_h
-        lands = ~foot_flat & (th_h <= phi)
+        # cycles whose step is stored and not overridden by a missed heel strike; branches that
+        # no such cycle is in are skipped (their values would be discarded: exact)
+        live = write & ~hold
+        heel_rocker = bool((live & ~foot_flat).any())
+        if heel_rocker:
+            th_h = (m_heel + kp * ctl.theta_eq + dp * th / dt) / den_h
+            lands = ~foot_flat & (th_h <= phi)
+        else:
+            th_h = th
+            lands = np.zeros(n, bool)
         flat = foot_flat | lands
         # foot flat before the trigger: Eq. 3.1 (plantar gains in FSM 1, dorsi gains in FSM 2)
         k_i = np.where(rollover, ctl.k_dors, kp)
@@ -274,39 +282,48 @@ def simulate_cycles(
         den_f = np.where(rollover, den_f_dors, den_f_plant)
         th_f = (body_drive + k_i * ctl.theta_eq + d_i * th / dt) / den_f
         tau_f = k_i * (th_f - ctl.theta_eq) + d_i * (th_f - th) / dt
-        # push-off (FSM 3): parallel spring + time-based motor torque capped at tau_lim
-        ramp = np.clip((tn - t_trig) / ctl.rise_time_s, 0.0, 1.0)
-        motor_cmd = np.minimum(
-            motor0 + (inputs.tau_lim - motor0) * np.nan_to_num(ramp), inputs.tau_lim
-        )
-        pf_vel = np.maximum(-om, 0.0)
-        avail = act.stall_torque * np.clip(1.0 - pf_vel / act.no_load_velocity, 0.0, 1.0)
-        motor = np.where(at_target, 0.0, np.minimum(motor_cmd, avail))
-        ks = act.spring_k
-        th_p = (body_drive - motor + ks * act.spring_theta0) / (kb + bb / dt + ks)
-        th_p = np.where(th_p < act.spring_theta0, (body_drive - motor) / (kb + bb / dt), th_p)
-        tau_p = _spring(th_p, act) + motor
-        lifts = triggered & flat & ~heel_off & (tau_p > m_fore)
-        # forefoot rocker (heel off): dynamics against the vaulted body
-        free = heel_off | lifts
-        drive = m_fore - _spring(th, act) - motor
-        om_start = np.where(lifts, np.minimum(om, 0.0), om)
-        om_o = (om_start + c * drive) / terms["den_o"][r]
-        om_o = np.maximum(om_o, -act.max_velocity)
-        th_o = th + om_o * dt
-        reach = free & (at_target | (th_o <= ctl.theta_tar))
-        th_o = np.where(reach, ctl.theta_tar, th_o)
-        om_o = np.where(reach, 0.0, om_o)
-        tau_o = np.where(
-            reach, np.minimum(m_fore, _spring(th_o, act) + motor), _spring(th_o, act) + motor
-        )
-        relands = free & ~reach & (om_o > 0.0) & (tau_p < m_fore)
-        free = free & ~relands
+        tau_heel = kp * (th_h - ctl.theta_eq) + dp * (th_h - th) / dt if heel_rocker else th
+        if (live & triggered).any():
+            # push-off (FSM 3): parallel spring + time-based motor torque capped at tau_lim
+            ramp = np.clip((tn - t_trig) / ctl.rise_time_s, 0.0, 1.0)
+            motor_cmd = np.minimum(
+                motor0 + (inputs.tau_lim - motor0) * np.nan_to_num(ramp), inputs.tau_lim
+            )
+            pf_vel = np.maximum(-om, 0.0)
+            avail = act.stall_torque * np.clip(1.0 - pf_vel / act.no_load_velocity, 0.0, 1.0)
+            motor = np.where(at_target, 0.0, np.minimum(motor_cmd, avail))
+            ks = act.spring_k
+            th_p = (body_drive - motor + ks * act.spring_theta0) / (kb + bb / dt + ks)
+            th_p = np.where(th_p < act.spring_theta0, (body_drive - motor) / (kb + bb / dt), th_p)
+            tau_p = _spring(th_p, act) + motor
+            lifts = triggered & flat & ~heel_off & (tau_p > m_fore)
+            # forefoot rocker (heel off): dynamics against the vaulted body
+            free = heel_off | lifts
+            drive = m_fore - _spring(th, act) - motor
+            om_start = np.where(lifts, np.minimum(om, 0.0), om)
+            om_o = (om_start + c * drive) / terms["den_o"][r]
+            om_o = np.maximum(om_o, -act.max_velocity)
+            th_o = th + om_o * dt
+            reach = free & (at_target | (th_o <= ctl.theta_tar))
+            th_o = np.where(reach, ctl.theta_tar, th_o)
+            om_o = np.where(reach, 0.0, om_o)
+            tau_o = np.where(
+                reach, np.minimum(m_fore, _spring(th_o, act) + motor), _spring(th_o, act) + motor
+            )
+            relands = free & ~reach & (om_o > 0.0) & (tau_p < m_fore)
+            free = free & ~relands
 
-        new_th = np.where(free, th_o, np.where(flat, np.where(triggered, th_p, th_f), th_h))
-        tau_heel = kp * (th_h - ctl.theta_eq) + dp * (th_h - th) / dt
-        new_tau = np.where(free, tau_o, np.where(flat, np.where(triggered, tau_p, tau_f), tau_heel))
-        new_om = np.where(free, om_o, (new_th - th) / dt)
+            new_th = np.where(free, th_o, np.where(flat, np.where(triggered, th_p, th_f), th_h))
+            new_tau = np.where(
+                free, tau_o, np.where(flat, np.where(triggered, tau_p, tau_f), tau_heel)
+            )
+            new_om = np.where(free, om_o, (new_th - th) / dt)
+        else:
+            # no live cycle in push-off yet: the same values the branches above would select
+            lifts = reach = free = np.zeros(n, bool)
+            new_th = np.where(flat, th_f, th_h)
+            new_tau = np.where(flat, tau_f, tau_heel)
+            new_om = (new_th - th) / dt
 
         # missed heel strike: the swing controller holds position against the rolling load
         m_pass = terms["m_pass"][r]

@@ -255,8 +255,8 @@ def simulate_cycles(
         r = j % chunk
         t = t_grid[j]
         write = t < t_stance
-        theta_t[j, write] = th[write]
-        omega_t[j, write] = om[write]
+        np.copyto(theta_t[j], th, where=write)
+        np.copyto(omega_t[j], om, where=write)
         tn = t + dt
         phi = terms["phi"][r]
         m_fore = terms["m_fore"][r]
@@ -336,12 +336,12 @@ def simulate_cycles(
             triggered, FSM_PUSH_OFF, np.where(rollover, FSM_ROLLOVER, FSM_EARLY_STANCE)
         )
         state = np.where(hold, FSM_SWING, state)
-        fsm_t[j, write] = state[write]
+        np.copyto(fsm_t[j], state, where=write, casting="unsafe")
         if j == 0:
             tau_t[0, :] = np.where(hold, 0.0, kp * (th - ctl.theta_eq))
         nxt = write & (tn < t_stance)
         jn = min(j + 1, n_steps - 1)
-        tau_t[jn, nxt] = new_tau[nxt]
+        np.copyto(tau_t[jn], new_tau, where=nxt)
 
         # transitions, applied to cycles still in stance
         upd = write & ~hold

@@ -433,6 +433,10 @@ def _integrate(
         key = (cfg.controller, cfg.actuator, dataclasses.replace(cfg.body, l_heel=0.0))
         groups.setdefault(key, []).append(i)
     for members in groups.values():
+        # similar stance durations share a chunk: the stance loop runs to the chunk's longest
+        members = sorted(
+            members, key=lambda i: float(np.max(inputs[i].stride_s * inputs[i].stance_frac))
+        )
         chunk: list[int] = []
         count = 0
         chunks: list[list[int]] = []

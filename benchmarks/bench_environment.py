@@ -28,7 +28,6 @@ from elsa_hitl.sim.participant import simulate_blocks, simulate_session
 from elsa_hitl.sim.recording import virtual_config
 from elsa_hitl.sim.truth import RewardConfig, box_grid, objective
 
-
 BASELINE = "a724e5d"
 _BASELINE_SCRIPT = """
 import time

@@ -134,3 +134,23 @@ def test_default_cohort_optima_spread():
     tau = [r["tau_lim_star"] for r in rows]
     assert max(d) - min(d) > 0.25 and max(tau) - min(tau) > 20.0
     assert len({r["on_bounds"] for r in rows}) >= 3
+
+
+def test_batched_scoring_equals_per_participant(vp01):
+    from elsa_hitl.sim.cohort import make_cohort
+
+    cfg, rc = vp01
+    other = make_cohort(3)[2]
+    p = np.array([[0.1, 5.0, 30.0], [0.4, 9.0, 55.0], [0.25, 7.0, 35.0]])
+    who = [cfg, other, cfg]
+    np.testing.assert_allclose(
+        truth.objective_many(who, rc, p),
+        [truth.objective(w, rc, p[i : i + 1])[0] for i, w in enumerate(who)],
+        rtol=0,
+        atol=1e-12,
+    )
+    np.testing.assert_allclose(
+        truth.regret_many(who, rc, p),
+        [truth.regret(w, rc, p[i : i + 1])[0] for i, w in enumerate(who)],
+        atol=1e-12,
+    )

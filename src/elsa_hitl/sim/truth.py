@@ -447,3 +447,40 @@ def optima_table(participants: Sequence[Participant], config: RewardConfig) -> p
     """`truth_summary` of every participant (one batched search), one row each (for the book)."""
     solve(participants, config)
     return pd.DataFrame([truth_summary(p, config) for p in participants])
+
+
+def objective_many(
+    participants: Sequence[Participant], config: RewardConfig, parameters: ArrayLike
+) -> FloatArray:
+    """J of row r's participant at row r's p: participants (R,), parameters (R, 3) -> (R,).
+
+    All rows go through one vectorised integration (use it to score every run of a study at
+    once: one call per block instead of one per run)."""
+    p = _as_p(parameters)
+    cfgs = [_config(q) for q in participants]
+    if len(cfgs) != p.shape[0]:
+        raise ValueError(f"{len(cfgs)} participants for {p.shape[0]} parameter rows")
+    order = list(dict.fromkeys(cfgs))
+    rows = {c: [r for r, q in enumerate(cfgs) if q == c] for c in order}
+    prepare(order)
+    resp = _responses(order, [p[rows[c]] for c in order])
+    out = np.empty(p.shape[0])
+    for c, (f, comfort, assist) in zip(order, resp, strict=True):
+        s = f - reference_features(c)[None, :]
+        out[rows[c]] = reward_from(s, comfort, assist, truth_scales(c), config)
+    return out
+
+
+def regret_many(
+    participants: Sequence[Participant], config: RewardConfig, parameters: ArrayLike
+) -> FloatArray:
+    """Normalised regret of row r's participant at row r's p, (R,) in [0, 1], in one
+    integration (`objective_many`); solves the participants' optima first if needed."""
+    solve(participants, config)
+    j = objective_many(participants, config, parameters)
+    out = np.empty(j.shape[0])
+    for r, q in enumerate(participants):
+        _, j_star, _, j_min = _solved(q, config)
+        span = j_star - j_min
+        out[r] = 0.0 if span <= 0 else float(np.clip((j_star - j[r]) / span, 0.0, 1.0))
+    return out

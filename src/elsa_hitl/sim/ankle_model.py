@@ -286,9 +286,8 @@ def simulate_cycles(
         if (live & triggered).any():
             # push-off (FSM 3): parallel spring + time-based motor torque capped at tau_lim
             ramp = np.clip((tn - t_trig) / ctl.rise_time_s, 0.0, 1.0)
-            motor_cmd = np.minimum(
-                motor0 + (inputs.tau_lim - motor0) * np.nan_to_num(ramp), inputs.tau_lim
-            )
+            # ramp is NaN only for untriggered cycles, whose push-off values are never selected
+            motor_cmd = np.minimum(motor0 + (inputs.tau_lim - motor0) * ramp, inputs.tau_lim)
             pf_vel = np.maximum(-om, 0.0)
             avail = act.stall_torque * np.clip(1.0 - pf_vel / act.no_load_velocity, 0.0, 1.0)
             motor = np.where(at_target, 0.0, np.minimum(motor_cmd, avail))
@@ -307,9 +306,8 @@ def simulate_cycles(
             reach = free & (at_target | (th_o <= ctl.theta_tar))
             th_o = np.where(reach, ctl.theta_tar, th_o)
             om_o = np.where(reach, 0.0, om_o)
-            tau_o = np.where(
-                reach, np.minimum(m_fore, _spring(th_o, act) + motor), _spring(th_o, act) + motor
-            )
+            tau_so = _spring(th_o, act) + motor
+            tau_o = np.where(reach, np.minimum(m_fore, tau_so), tau_so)
             relands = free & ~reach & (om_o > 0.0) & (tau_p < m_fore)
             free = free & ~relands
 

@@ -265,9 +265,14 @@ def _sample_block(
     j0 = np.clip(np.floor(local).astype(int), 0, traj.theta.shape[1] - 2)
     frac = local - j0
     out = []
+    n_col = traj.theta.shape[1]
+    flat0 = idx * n_col + j0  # the same elements as arr[idx, j0], by flat index
     for arr in (traj.theta, traj.omega, traj.tau):
-        out.append(arr[idx, j0] * (1 - frac) + arr[idx, j0 + 1] * frac)
-    fsm = traj.fsm[idx, np.clip(np.rint(local).astype(int), 0, traj.fsm.shape[1] - 1)]
+        flat = np.ravel(arr)
+        out.append(flat.take(flat0) * (1 - frac) + flat.take(flat0 + 1) * frac)
+    fsm = np.ravel(traj.fsm).take(
+        idx * n_col + np.clip(np.rint(local).astype(int), 0, traj.fsm.shape[1] - 1)
+    )
     return out[0], out[1], out[2], fsm
 
 

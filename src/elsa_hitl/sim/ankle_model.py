@@ -283,45 +283,50 @@ def simulate_cycles(
         th_f = (body_drive + k_i * ctl.theta_eq + d_i * th / dt) / den_f
         tau_f = k_i * (th_f - ctl.theta_eq) + d_i * (th_f - th) / dt
         tau_heel = kp * (th_h - ctl.theta_eq) + dp * (th_h - th) / dt if heel_rocker else th
-        if (live & triggered).any():
-            # push-off (FSM 3): parallel spring + time-based motor torque capped at tau_lim
-            ramp = np.clip((tn - t_trig) / ctl.rise_time_s, 0.0, 1.0)
-            # ramp is NaN only for untriggered cycles, whose push-off values are never selected
-            motor_cmd = np.minimum(motor0 + (inputs.tau_lim - motor0) * ramp, inputs.tau_lim)
-            pf_vel = np.maximum(-om, 0.0)
+        # the values every cycle outside push-off takes (what the selections below give them)
+        lifts = np.zeros(n, bool)
+        reach = np.zeros(n, bool)
+        free = np.zeros(n, bool)
+        new_th = np.where(flat, th_f, th_h)
+        new_tau = np.where(flat, tau_f, tau_heel)
+        new_om = (new_th - th) / dt
+        po = np.flatnonzero(live & triggered)
+        if po.size:
+            # push-off (FSM 3) on its live cycles only: element by element the same operations
+            # as on all cycles (the others' results would be discarded), scattered back
+            om_s, th_s, mf_s = om[po], th[po], m_fore[po]
+            m0_s, lim_s, bd_s = motor0[po], inputs.tau_lim[po], body_drive[po]
+            at_s, flat_s, ho_s = at_target[po], flat[po], heel_off[po]
+            # parallel spring + time-based motor torque capped at tau_lim
+            ramp = np.clip((tn - t_trig[po]) / ctl.rise_time_s, 0.0, 1.0)
+            motor_cmd = np.minimum(m0_s + (lim_s - m0_s) * ramp, lim_s)
+            pf_vel = np.maximum(-om_s, 0.0)
             avail = act.stall_torque * np.clip(1.0 - pf_vel / act.no_load_velocity, 0.0, 1.0)
-            motor = np.where(at_target, 0.0, np.minimum(motor_cmd, avail))
+            motor = np.where(at_s, 0.0, np.minimum(motor_cmd, avail))
             ks = act.spring_k
-            th_p = (body_drive - motor + ks * act.spring_theta0) / (kb + bb / dt + ks)
-            th_p = np.where(th_p < act.spring_theta0, (body_drive - motor) / (kb + bb / dt), th_p)
+            th_p = (bd_s - motor + ks * act.spring_theta0) / (kb + bb / dt + ks)
+            th_p = np.where(th_p < act.spring_theta0, (bd_s - motor) / (kb + bb / dt), th_p)
             tau_p = _spring(th_p, act) + motor
-            lifts = triggered & flat & ~heel_off & (tau_p > m_fore)
+            lifts_s = flat_s & ~ho_s & (tau_p > mf_s)
             # forefoot rocker (heel off): dynamics against the vaulted body
-            free = heel_off | lifts
-            drive = m_fore - _spring(th, act) - motor
-            om_start = np.where(lifts, np.minimum(om, 0.0), om)
-            om_o = (om_start + c * drive) / terms["den_o"][r]
+            free_s = ho_s | lifts_s
+            drive = mf_s - _spring(th_s, act) - motor
+            om_start = np.where(lifts_s, np.minimum(om_s, 0.0), om_s)
+            om_o = (om_start + c * drive) / terms["den_o"][r][po]
             om_o = np.maximum(om_o, -act.max_velocity)
-            th_o = th + om_o * dt
-            reach = free & (at_target | (th_o <= ctl.theta_tar))
-            th_o = np.where(reach, ctl.theta_tar, th_o)
-            om_o = np.where(reach, 0.0, om_o)
+            th_o = th_s + om_o * dt
+            reach_s = free_s & (at_s | (th_o <= ctl.theta_tar))
+            th_o = np.where(reach_s, ctl.theta_tar, th_o)
+            om_o = np.where(reach_s, 0.0, om_o)
             tau_so = _spring(th_o, act) + motor
-            tau_o = np.where(reach, np.minimum(m_fore, tau_so), tau_so)
-            relands = free & ~reach & (om_o > 0.0) & (tau_p < m_fore)
-            free = free & ~relands
-
-            new_th = np.where(free, th_o, np.where(flat, np.where(triggered, th_p, th_f), th_h))
-            new_tau = np.where(
-                free, tau_o, np.where(flat, np.where(triggered, tau_p, tau_f), tau_heel)
-            )
-            new_om = np.where(free, om_o, (new_th - th) / dt)
-        else:
-            # no live cycle in push-off yet: the same values the branches above would select
-            lifts = reach = free = np.zeros(n, bool)
-            new_th = np.where(flat, th_f, th_h)
-            new_tau = np.where(flat, tau_f, tau_heel)
-            new_om = (new_th - th) / dt
+            tau_o = np.where(reach_s, np.minimum(mf_s, tau_so), tau_so)
+            relands = free_s & ~reach_s & (om_o > 0.0) & (tau_p < mf_s)
+            free_s = free_s & ~relands
+            th_new = np.where(free_s, th_o, np.where(flat_s, th_p, th_h[po]))
+            new_th[po] = th_new
+            new_tau[po] = np.where(free_s, tau_o, np.where(flat_s, tau_p, tau_heel[po]))
+            new_om[po] = np.where(free_s, om_o, (th_new - th_s) / dt)
+            lifts[po], reach[po], free[po] = lifts_s, reach_s, free_s
 
         # missed heel strike: the swing controller holds position against the rolling load
         m_pass = terms["m_pass"][r]
@@ -355,7 +360,11 @@ def simulate_cycles(
         th = np.where(write, new_th, th)
         om = np.where(write, new_om, om)
 
-    theta, omega, tau, fsm = theta_t.T, omega_t.T, tau_t.T, fsm_t.T
+    # cycle-major (C-ordered) copies, as the rest of the simulator expects
+    theta = np.ascontiguousarray(theta_t.T)
+    omega = np.ascontiguousarray(omega_t.T)
+    tau = np.ascontiguousarray(tau_t.T)
+    fsm = np.ascontiguousarray(fsm_t.T)
 
     # maximal plantarflexion after heel strike: minimum angle before the trigger (or 40 %)
     limit = np.where(np.isnan(t_trig), 0.4 * t_stance, t_trig)
@@ -364,30 +373,34 @@ def simulate_cycles(
 
     # ---- swing: quintic return to the next heel-strike angle that starts with the toe-off
     # velocity (no velocity jump) and ends at rest: p(s) = p0 + V s + c3 s^3 + c4 s^4 + c5 s^5
+    # (evaluated on the swing samples only, element by element as on the whole grid)
     th_to = th
     om_to = om
     t_sw = inputs.stride_s - t_stance
-    t_move = (ctl.swing_return_fraction * t_sw)[:, None]
-    s = np.clip((t_grid[None, :] - t_stance[:, None]) / t_move, 0.0, 1.0)
-    big_d = (inputs.theta_hs_next - th_to)[:, None]
-    big_v = om_to[:, None] * t_move
+    t_move = ctl.swing_return_fraction * t_sw
+    sw = t_grid[None, :] >= t_stance[:, None]
+    rows, cols = np.nonzero(sw)
+    tm = t_move[rows]
+    s = np.clip((t_grid[cols] - t_stance[rows]) / tm, 0.0, 1.0)
+    big_d = inputs.theta_hs_next - th_to
+    big_v = om_to * t_move
     c3, c4, c5 = 10 * big_d - 6 * big_v, -15 * big_d + 8 * big_v, 6 * big_d - 3 * big_v
+    big_v, c3, c4, c5 = big_v[rows], c3[rows], c4[rows], c5[rows]
     pos = big_v * s + c3 * s**3 + c4 * s**4 + c5 * s**5
-    vel = (big_v + 3 * c3 * s**2 + 4 * c4 * s**3 + 5 * c5 * s**4) / t_move
-    acc = (6 * c3 * s + 12 * c4 * s**2 + 20 * c5 * s**3) / t_move**2
+    vel = (big_v + 3 * c3 * s**2 + 4 * c4 * s**3 + 5 * c5 * s**4) / tm
+    acc = (6 * c3 * s + 12 * c4 * s**2 + 20 * c5 * s**3) / tm**2
     moving = s < 1.0
     vel = np.where(moving, vel, 0.0)
     acc = np.where(moving, acc, 0.0)
-    sw = t_grid[None, :] >= t_stance[:, None]
-    theta = np.where(sw, th_to[:, None] + pos, theta)
-    omega = np.where(sw, vel, omega)
+    theta[sw] = th_to[rows] + pos
+    omega[sw] = vel
     tau_sw = -(bod.foot_inertia * RAD_PER_DEG * acc + bod.swing_damping * vel)
     # the low-level current loop ramps the stance torque down after toe-off
     tau_to = tau[np.arange(n), np.clip(np.rint(t_stance / dt).astype(int) - 1, 0, n_steps - 1)]
-    since_to = np.maximum(t_grid[None, :] - t_stance[:, None], 0.0)
-    tau_sw = tau_sw + tau_to[:, None] * np.exp(-since_to / ctl.torque_release_s)
-    tau = np.where(sw, tau_sw, tau)
-    fsm = np.where(sw, FSM_SWING, fsm).astype(np.int8)
+    since_to = np.maximum(t_grid[cols] - t_stance[rows], 0.0)
+    tau_sw = tau_sw + tau_to[rows] * np.exp(-since_to / ctl.torque_release_s)
+    tau[sw] = tau_sw
+    fsm[sw] = FSM_SWING
     # end of push-off generation on the whole trajectory (the torque release after toe-off
     # included): first sample after the push-off power peak with power <= 0
     power_all = -tau * omega

@@ -179,11 +179,10 @@ def simulate_cycles(
     m = inputs.mass_kg
     ctl, act, bod = controller, actuator, body
 
-    # time-major buffers (one contiguous row per step), transposed after the stance loop
-    theta_t = np.zeros((n_steps, n))
-    omega_t = np.zeros((n_steps, n))
-    tau_t = np.zeros((n_steps, n))
-    fsm_t = np.zeros((n_steps, n), dtype=np.int8)
+    theta = np.zeros((n, n_steps))
+    omega = np.zeros((n, n_steps))
+    tau = np.zeros((n, n_steps))
+    fsm = np.zeros((n, n_steps), dtype=np.int8)
 
     th = inputs.theta_hs.astype(float).copy()
     om = np.zeros(n)
@@ -244,6 +243,20 @@ def simulate_cycles(
         }
 
     terms: dict[str, FloatArray] = {}
+    # steps are stored in time-major tiles of `chunk` steps (a contiguous row per step) and
+    # written to the cycle-major arrays tile by tile; the torque tile has one more row, since
+    # a step writes the torque of the next sample
+    tile_th = np.zeros((chunk, n))
+    tile_om = np.zeros((chunk, n))
+    tile_fsm = np.zeros((chunk, n), dtype=np.int8)
+    tile_tau = np.zeros((chunk + 1, n))
+
+    def flush(j0: int, rows: int, tau_rows: int) -> None:
+        theta[:, j0 : j0 + rows] = tile_th[:rows].T
+        omega[:, j0 : j0 + rows] = tile_om[:rows].T
+        fsm[:, j0 : j0 + rows] = tile_fsm[:rows].T
+        tau[:, j0 : j0 + tau_rows] = tile_tau[:tau_rows].T
+
     # per-cycle denominators of the implicit steps (same operations, same order)
     den_h = ctl.k_plant + inputs.d_plant / dt
     den_f_dors = kb + bb / dt + ctl.k_dors + ctl.d_dors / dt
@@ -252,11 +265,16 @@ def simulate_cycles(
     for j in range(n_stance_max):
         if j % chunk == 0:
             terms = drive_terms(j, min(j + chunk, n_stance_max))
+            if j > 0:
+                flush(j - chunk, chunk, chunk)
+                tile_tau[0] = tile_tau[chunk]
+                for tile in (tile_th, tile_om, tile_fsm, tile_tau[1:]):
+                    tile.fill(0)
         r = j % chunk
         t = t_grid[j]
         write = t < t_stance
-        np.copyto(theta_t[j], th, where=write)
-        np.copyto(omega_t[j], om, where=write)
+        np.copyto(tile_th[r], th, where=write)
+        np.copyto(tile_om[r], om, where=write)
         tn = t + dt
         phi = terms["phi"][r]
         m_fore = terms["m_fore"][r]
@@ -339,12 +357,12 @@ def simulate_cycles(
             triggered, FSM_PUSH_OFF, np.where(rollover, FSM_ROLLOVER, FSM_EARLY_STANCE)
         )
         state = np.where(hold, FSM_SWING, state)
-        np.copyto(fsm_t[j], state, where=write, casting="unsafe")
+        np.copyto(tile_fsm[r], state, where=write, casting="unsafe")
         if j == 0:
-            tau_t[0, :] = np.where(hold, 0.0, kp * (th - ctl.theta_eq))
+            tile_tau[0, :] = np.where(hold, 0.0, kp * (th - ctl.theta_eq))
         nxt = write & (tn < t_stance)
-        jn = min(j + 1, n_steps - 1)
-        np.copyto(tau_t[jn], new_tau, where=nxt)
+        # the next sample's torque (n_stance_max < n_steps, so j + 1 is always a sample)
+        np.copyto(tile_tau[r + 1], new_tau, where=nxt)
 
         # transitions, applied to cycles still in stance
         upd = write & ~hold
@@ -360,11 +378,9 @@ def simulate_cycles(
         th = np.where(write, new_th, th)
         om = np.where(write, new_om, om)
 
-    # cycle-major (C-ordered) copies, as the rest of the simulator expects
-    theta = np.ascontiguousarray(theta_t.T)
-    omega = np.ascontiguousarray(omega_t.T)
-    tau = np.ascontiguousarray(tau_t.T)
-    fsm = np.ascontiguousarray(fsm_t.T)
+    j_last_tile = (n_stance_max - 1) // chunk * chunk
+    rows_left = n_stance_max - j_last_tile
+    flush(j_last_tile, rows_left, min(rows_left + 1, n_steps - j_last_tile))
 
     # maximal plantarflexion after heel strike: minimum angle before the trigger (or 40 %)
     limit = np.where(np.isnan(t_trig), 0.4 * t_stance, t_trig)

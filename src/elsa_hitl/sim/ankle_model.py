@@ -155,6 +155,14 @@ def _interp_rows(x: FloatArray, xp: FloatArray, fp: FloatArray) -> FloatArray:
     return np.interp(x, xp, fp)
 
 
+def _interp_steps(x: FloatArray, xp: FloatArray, fp: FloatArray) -> FloatArray:
+    """np.interp of a (steps, cycles) array, evaluated cycle by cycle: x then rises from one
+    element to the next, which numpy's interval search exploits; the values are the same."""
+    if x.ndim != 2:
+        return np.asarray(np.interp(x, xp, fp), dtype=float)
+    return np.asarray(np.interp(np.ascontiguousarray(x.T), xp, fp).T, dtype=float)
+
+
 def _spring(theta: FloatArray, act: Actuator) -> FloatArray:
     return act.spring_k * np.maximum(theta - act.spring_theta0, 0.0)
 
@@ -203,7 +211,7 @@ def simulate_cycles(
     l_heel = bod.l_heel if inputs.l_heel is None else inputs.l_heel
 
     def progression(u: FloatArray) -> FloatArray:
-        base = np.interp(np.clip(u, 0.0, 1.0), shapes.u, shapes.progression)
+        base = _interp_steps(np.clip(u, 0.0, 1.0), shapes.u, shapes.progression)
         extra = bod.post_peak_progression * np.clip(
             (u - shapes.u_peak) / (1.0 - shapes.u_peak), 0.0, 1.0
         )
@@ -220,7 +228,7 @@ def simulate_cycles(
         tn = t_grid[j0:j1][:, None] + dt
         u = tn / t_stance[None, :]
         uc = np.clip(u, 0.0, 1.0)
-        w = inputs.load_gain[None, :] * np.interp(uc, shapes.u, shapes.load_share)
+        w = inputs.load_gain[None, :] * _interp_steps(uc, shapes.u, shapes.load_share)
         phi = progression(u)
         phidot = (phi - progression(t / t_stance[None, :])) / dt
         lever = l_heel_c * np.clip(1.0 - u / shapes.u_cop_at_ankle, 0.0, 1.0)

@@ -117,6 +117,9 @@ class CycleInputs:
     """Body mass [kg]."""
     missed_hs: NDArray[np.bool_]
     """True where the controller misses this heel strike and stays in swing mode."""
+    l_heel: FloatArray | None = None
+    """Per-cycle heel lever overriding `BodyModel.l_heel` [m] (cycles of several participants
+    integrated in one call); None uses the body model's."""
 
 
 @dataclass(frozen=True)
@@ -150,6 +153,14 @@ class CycleTrajectories:
 
 def _interp_rows(x: FloatArray, xp: FloatArray, fp: FloatArray) -> FloatArray:
     return np.interp(x, xp, fp)
+
+
+def _interp_steps(x: FloatArray, xp: FloatArray, fp: FloatArray) -> FloatArray:
+    """np.interp of a (steps, cycles) array, evaluated cycle by cycle: x then rises from one
+    element to the next, which numpy's interval search exploits; the values are the same."""
+    if x.ndim != 2:
+        return np.asarray(np.interp(x, xp, fp), dtype=float)
+    return np.asarray(np.interp(np.ascontiguousarray(x.T), xp, fp).T, dtype=float)
 
 
 def _spring(theta: FloatArray, act: Actuator) -> FloatArray:
@@ -197,87 +208,155 @@ def simulate_cycles(
     kb, bb = bod.body_stiffness, bod.body_damping
     k_conv = 1.0 / RAD_PER_DEG  # from rad to deg in the heel-off dynamics
     n_stance_max = int(np.ceil(t_stance.max() / dt)) + 1
+    l_heel = bod.l_heel if inputs.l_heel is None else inputs.l_heel
 
     def progression(u: FloatArray) -> FloatArray:
-        base = np.interp(np.clip(u, 0.0, 1.0), shapes.u, shapes.progression)
+        base = _interp_steps(np.clip(u, 0.0, 1.0), shapes.u, shapes.progression)
         extra = bod.post_peak_progression * np.clip(
             (u - shapes.u_peak) / (1.0 - shapes.u_peak), 0.0, 1.0
         )
         return phi0 + amp * (base + extra)
 
-    # sample j = state at t_j; each step solves the state at t_{j+1} implicitly
-    for j in range(n_stance_max):
-        t = t_grid[j]
-        write = t < t_stance
-        theta[write, j] = th[write]
-        omega[write, j] = om[write]
-        tn = t + dt
-        u = tn / t_stance
-        w = inputs.load_gain * np.interp(np.clip(u, 0.0, 1.0), shapes.u, shapes.load_share)
-        phi = progression(u)
-        phidot = (phi - progression(t / t_stance)) / dt
-        m_fore = w * m * GRAVITY * bod.l_fore
+    c = dt * k_conv / bod.push_off_inertia
+    l_heel_c = l_heel if np.ndim(l_heel) == 0 else np.asarray(l_heel)[None, :]
+    chunk = 64
 
-        # heel rocker (FSM 1): quasi-static Eq. 3.1 against the heel-lever moment
-        kp, dp = ctl.k_plant, inputs.d_plant
-        lever = bod.l_heel * np.clip(1.0 - u / shapes.u_cop_at_ankle, 0.0, 1.0)
-        m_heel = -w * m * GRAVITY * lever
-        th_h = (m_heel + kp * ctl.theta_eq + dp * th / dt) / (kp + dp / dt)
-        lands = ~foot_flat & (th_h <= phi)
-        flat = foot_flat | lands
-        # foot flat before the trigger: Eq. 3.1 (plantar gains in FSM 1, dorsi gains in FSM 2)
-        k_i = np.where(rollover, ctl.k_dors, kp)
-        d_i = np.where(rollover, ctl.d_dors, dp)
-        body_drive = kb * phi + bb * phidot + bb * th / dt
-        th_f = (body_drive + k_i * ctl.theta_eq + d_i * th / dt) / (kb + bb / dt + k_i + d_i / dt)
-        tau_f = k_i * (th_f - ctl.theta_eq) + d_i * (th_f - th) / dt
-        # push-off (FSM 3): parallel spring + time-based motor torque capped at tau_lim
-        ramp = np.clip((tn - t_trig) / ctl.rise_time_s, 0.0, 1.0)
-        motor_cmd = np.minimum(
-            motor0 + (inputs.tau_lim - motor0) * np.nan_to_num(ramp), inputs.tau_lim
-        )
-        pf_vel = np.maximum(-om, 0.0)
-        avail = act.stall_torque * np.clip(1.0 - pf_vel / act.no_load_velocity, 0.0, 1.0)
-        motor = np.where(at_target, 0.0, np.minimum(motor_cmd, avail))
-        ks = act.spring_k
-        th_p = (body_drive - motor + ks * act.spring_theta0) / (kb + bb / dt + ks)
-        th_p = np.where(th_p < act.spring_theta0, (body_drive - motor) / (kb + bb / dt), th_p)
-        tau_p = _spring(th_p, act) + motor
-        lifts = triggered & flat & ~heel_off & (tau_p > m_fore)
-        # forefoot rocker (heel off): dynamics against the vaulted body
-        free = heel_off | lifts
-        c = dt * k_conv / bod.push_off_inertia
-        drive = m_fore - _spring(th, act) - motor
-        om_start = np.where(lifts, np.minimum(om, 0.0), om)
-        om_o = (om_start + c * drive) / (
-            1.0
+    def drive_terms(j0: int, j1: int) -> dict[str, FloatArray]:
+        """The state-independent terms of steps j0..j1-1 at once (rows: steps, columns:
+        cycles), with the same operations in the same order as a step would do them."""
+        t = t_grid[j0:j1][:, None]
+        tn = t_grid[j0:j1][:, None] + dt
+        u = tn / t_stance[None, :]
+        uc = np.clip(u, 0.0, 1.0)
+        w = inputs.load_gain[None, :] * _interp_steps(uc, shapes.u, shapes.load_share)
+        phi = progression(u)
+        phidot = (phi - progression(t / t_stance[None, :])) / dt
+        lever = l_heel_c * np.clip(1.0 - u / shapes.u_cop_at_ankle, 0.0, 1.0)
+        x_cop = -l_heel_c + (l_heel_c + bod.l_fore) * uc
+        m_pass = w * m[None, :] * GRAVITY * x_cop
+        return {
+            "phi": phi,
+            "body_drive0": kb * phi + bb * phidot,
+            "m_fore": w * m[None, :] * GRAVITY * bod.l_fore,
+            "m_heel": -w * m[None, :] * GRAVITY * lever,
+            "den_o": 1.0
             + c
             * bod.push_off_damping
             * (
                 bod.unloaded_damping_share
                 + (1.0 - bod.unloaded_damping_share) * np.clip(w, 0.0, 1.0)
-            )
-        )
-        om_o = np.maximum(om_o, -act.max_velocity)
-        th_o = th + om_o * dt
-        reach = free & (at_target | (th_o <= ctl.theta_tar))
-        th_o = np.where(reach, ctl.theta_tar, th_o)
-        om_o = np.where(reach, 0.0, om_o)
-        tau_o = np.where(
-            reach, np.minimum(m_fore, _spring(th_o, act) + motor), _spring(th_o, act) + motor
-        )
-        relands = free & ~reach & (om_o > 0.0) & (tau_p < m_fore)
-        free = free & ~relands
+            ),
+            "m_pass": m_pass,
+            "th_hold": inputs.theta_hs[None, :] + m_pass / bod.hold_stiffness,
+        }
 
-        new_th = np.where(free, th_o, np.where(flat, np.where(triggered, th_p, th_f), th_h))
-        tau_heel = kp * (th_h - ctl.theta_eq) + dp * (th_h - th) / dt
-        new_tau = np.where(free, tau_o, np.where(flat, np.where(triggered, tau_p, tau_f), tau_heel))
-        new_om = np.where(free, om_o, (new_th - th) / dt)
+    terms: dict[str, FloatArray] = {}
+    # steps are stored in time-major tiles of `chunk` steps (a contiguous row per step) and
+    # written to the cycle-major arrays tile by tile; the torque tile has one more row, since
+    # a step writes the torque of the next sample
+    tile_th = np.zeros((chunk, n))
+    tile_om = np.zeros((chunk, n))
+    tile_fsm = np.zeros((chunk, n), dtype=np.int8)
+    tile_tau = np.zeros((chunk + 1, n))
+
+    def flush(j0: int, rows: int, tau_rows: int) -> None:
+        theta[:, j0 : j0 + rows] = tile_th[:rows].T
+        omega[:, j0 : j0 + rows] = tile_om[:rows].T
+        fsm[:, j0 : j0 + rows] = tile_fsm[:rows].T
+        tau[:, j0 : j0 + tau_rows] = tile_tau[:tau_rows].T
+
+    # per-cycle denominators of the implicit steps (same operations, same order)
+    den_h = ctl.k_plant + inputs.d_plant / dt
+    den_f_dors = kb + bb / dt + ctl.k_dors + ctl.d_dors / dt
+    den_f_plant = kb + bb / dt + ctl.k_plant + inputs.d_plant / dt
+    # sample j = state at t_j; each step solves the state at t_{j+1} implicitly
+    for j in range(n_stance_max):
+        if j % chunk == 0:
+            terms = drive_terms(j, min(j + chunk, n_stance_max))
+            if j > 0:
+                flush(j - chunk, chunk, chunk)
+                tile_tau[0] = tile_tau[chunk]
+                for tile in (tile_th, tile_om, tile_fsm, tile_tau[1:]):
+                    tile.fill(0)
+        r = j % chunk
+        t = t_grid[j]
+        write = t < t_stance
+        np.copyto(tile_th[r], th, where=write)
+        np.copyto(tile_om[r], om, where=write)
+        tn = t + dt
+        phi = terms["phi"][r]
+        m_fore = terms["m_fore"][r]
+
+        # heel rocker (FSM 1): quasi-static Eq. 3.1 against the heel-lever moment
+        kp, dp = ctl.k_plant, inputs.d_plant
+        m_heel = terms["m_heel"][r]
+        # cycles whose step is stored and not overridden by a missed heel strike; branches that
+        # no such cycle is in are skipped (their values would be discarded: exact)
+        live = write & ~hold
+        heel_rocker = bool((live & ~foot_flat).any())
+        if heel_rocker:
+            th_h = (m_heel + kp * ctl.theta_eq + dp * th / dt) / den_h
+            lands = ~foot_flat & (th_h <= phi)
+        else:
+            th_h = th
+            lands = np.zeros(n, bool)
+        flat = foot_flat | lands
+        # foot flat before the trigger: Eq. 3.1 (plantar gains in FSM 1, dorsi gains in FSM 2)
+        k_i = np.where(rollover, ctl.k_dors, kp)
+        d_i = np.where(rollover, ctl.d_dors, dp)
+        body_drive = terms["body_drive0"][r] + bb * th / dt
+        den_f = np.where(rollover, den_f_dors, den_f_plant)
+        th_f = (body_drive + k_i * ctl.theta_eq + d_i * th / dt) / den_f
+        tau_f = k_i * (th_f - ctl.theta_eq) + d_i * (th_f - th) / dt
+        tau_heel = kp * (th_h - ctl.theta_eq) + dp * (th_h - th) / dt if heel_rocker else th
+        # the values every cycle outside push-off takes (what the selections below give them)
+        lifts = np.zeros(n, bool)
+        reach = np.zeros(n, bool)
+        free = np.zeros(n, bool)
+        new_th = np.where(flat, th_f, th_h)
+        new_tau = np.where(flat, tau_f, tau_heel)
+        new_om = (new_th - th) / dt
+        po = np.flatnonzero(live & triggered)
+        if po.size:
+            # push-off (FSM 3) on its live cycles only: element by element the same operations
+            # as on all cycles (the others' results would be discarded), scattered back
+            om_s, th_s, mf_s = om[po], th[po], m_fore[po]
+            m0_s, lim_s, bd_s = motor0[po], inputs.tau_lim[po], body_drive[po]
+            at_s, flat_s, ho_s = at_target[po], flat[po], heel_off[po]
+            # parallel spring + time-based motor torque capped at tau_lim
+            ramp = np.clip((tn - t_trig[po]) / ctl.rise_time_s, 0.0, 1.0)
+            motor_cmd = np.minimum(m0_s + (lim_s - m0_s) * ramp, lim_s)
+            pf_vel = np.maximum(-om_s, 0.0)
+            avail = act.stall_torque * np.clip(1.0 - pf_vel / act.no_load_velocity, 0.0, 1.0)
+            motor = np.where(at_s, 0.0, np.minimum(motor_cmd, avail))
+            ks = act.spring_k
+            th_p = (bd_s - motor + ks * act.spring_theta0) / (kb + bb / dt + ks)
+            th_p = np.where(th_p < act.spring_theta0, (bd_s - motor) / (kb + bb / dt), th_p)
+            tau_p = _spring(th_p, act) + motor
+            lifts_s = flat_s & ~ho_s & (tau_p > mf_s)
+            # forefoot rocker (heel off): dynamics against the vaulted body
+            free_s = ho_s | lifts_s
+            drive = mf_s - _spring(th_s, act) - motor
+            om_start = np.where(lifts_s, np.minimum(om_s, 0.0), om_s)
+            om_o = (om_start + c * drive) / terms["den_o"][r][po]
+            om_o = np.maximum(om_o, -act.max_velocity)
+            th_o = th_s + om_o * dt
+            reach_s = free_s & (at_s | (th_o <= ctl.theta_tar))
+            th_o = np.where(reach_s, ctl.theta_tar, th_o)
+            om_o = np.where(reach_s, 0.0, om_o)
+            tau_so = _spring(th_o, act) + motor
+            tau_o = np.where(reach_s, np.minimum(mf_s, tau_so), tau_so)
+            relands = free_s & ~reach_s & (om_o > 0.0) & (tau_p < mf_s)
+            free_s = free_s & ~relands
+            th_new = np.where(free_s, th_o, np.where(flat_s, th_p, th_h[po]))
+            new_th[po] = th_new
+            new_tau[po] = np.where(free_s, tau_o, np.where(flat_s, tau_p, tau_heel[po]))
+            new_om[po] = np.where(free_s, om_o, (th_new - th_s) / dt)
+            lifts[po], reach[po], free[po] = lifts_s, reach_s, free_s
 
         # missed heel strike: the swing controller holds position against the rolling load
-        x_cop = -bod.l_heel + (bod.l_heel + bod.l_fore) * np.clip(u, 0.0, 1.0)
-        m_pass = w * m * GRAVITY * x_cop
-        th_hold = inputs.theta_hs + m_pass / bod.hold_stiffness
+        m_pass = terms["m_pass"][r]
+        th_hold = terms["th_hold"][r]
         new_th = np.where(hold, th_hold, new_th)
         new_om = np.where(hold, (th_hold - th) / dt, new_om)
         new_tau = np.where(hold, m_pass, new_tau)
@@ -286,12 +365,12 @@ def simulate_cycles(
             triggered, FSM_PUSH_OFF, np.where(rollover, FSM_ROLLOVER, FSM_EARLY_STANCE)
         )
         state = np.where(hold, FSM_SWING, state)
-        fsm[write, j] = state[write]
+        np.copyto(tile_fsm[r], state, where=write, casting="unsafe")
         if j == 0:
-            tau[:, 0] = np.where(hold, 0.0, kp * (th - ctl.theta_eq))
+            tile_tau[0, :] = np.where(hold, 0.0, kp * (th - ctl.theta_eq))
         nxt = write & (tn < t_stance)
-        jn = min(j + 1, n_steps - 1)
-        tau[nxt, jn] = new_tau[nxt]
+        # the next sample's torque (n_stance_max < n_steps, so j + 1 is always a sample)
+        np.copyto(tile_tau[r + 1], new_tau, where=nxt)
 
         # transitions, applied to cycles still in stance
         upd = write & ~hold
@@ -307,6 +386,10 @@ def simulate_cycles(
         th = np.where(write, new_th, th)
         om = np.where(write, new_om, om)
 
+    j_last_tile = (n_stance_max - 1) // chunk * chunk
+    rows_left = n_stance_max - j_last_tile
+    flush(j_last_tile, rows_left, min(rows_left + 1, n_steps - j_last_tile))
+
     # maximal plantarflexion after heel strike: minimum angle before the trigger (or 40 %)
     limit = np.where(np.isnan(t_trig), 0.4 * t_stance, t_trig)
     early_win = t_grid[None, :] <= limit[:, None]
@@ -314,30 +397,34 @@ def simulate_cycles(
 
     # ---- swing: quintic return to the next heel-strike angle that starts with the toe-off
     # velocity (no velocity jump) and ends at rest: p(s) = p0 + V s + c3 s^3 + c4 s^4 + c5 s^5
+    # (evaluated on the swing samples only, element by element as on the whole grid)
     th_to = th
     om_to = om
     t_sw = inputs.stride_s - t_stance
-    t_move = (ctl.swing_return_fraction * t_sw)[:, None]
-    s = np.clip((t_grid[None, :] - t_stance[:, None]) / t_move, 0.0, 1.0)
-    big_d = (inputs.theta_hs_next - th_to)[:, None]
-    big_v = om_to[:, None] * t_move
+    t_move = ctl.swing_return_fraction * t_sw
+    sw = t_grid[None, :] >= t_stance[:, None]
+    rows, cols = np.nonzero(sw)
+    tm = t_move[rows]
+    s = np.clip((t_grid[cols] - t_stance[rows]) / tm, 0.0, 1.0)
+    big_d = inputs.theta_hs_next - th_to
+    big_v = om_to * t_move
     c3, c4, c5 = 10 * big_d - 6 * big_v, -15 * big_d + 8 * big_v, 6 * big_d - 3 * big_v
+    big_v, c3, c4, c5 = big_v[rows], c3[rows], c4[rows], c5[rows]
     pos = big_v * s + c3 * s**3 + c4 * s**4 + c5 * s**5
-    vel = (big_v + 3 * c3 * s**2 + 4 * c4 * s**3 + 5 * c5 * s**4) / t_move
-    acc = (6 * c3 * s + 12 * c4 * s**2 + 20 * c5 * s**3) / t_move**2
+    vel = (big_v + 3 * c3 * s**2 + 4 * c4 * s**3 + 5 * c5 * s**4) / tm
+    acc = (6 * c3 * s + 12 * c4 * s**2 + 20 * c5 * s**3) / tm**2
     moving = s < 1.0
     vel = np.where(moving, vel, 0.0)
     acc = np.where(moving, acc, 0.0)
-    sw = t_grid[None, :] >= t_stance[:, None]
-    theta = np.where(sw, th_to[:, None] + pos, theta)
-    omega = np.where(sw, vel, omega)
+    theta[sw] = th_to[rows] + pos
+    omega[sw] = vel
     tau_sw = -(bod.foot_inertia * RAD_PER_DEG * acc + bod.swing_damping * vel)
     # the low-level current loop ramps the stance torque down after toe-off
     tau_to = tau[np.arange(n), np.clip(np.rint(t_stance / dt).astype(int) - 1, 0, n_steps - 1)]
-    since_to = np.maximum(t_grid[None, :] - t_stance[:, None], 0.0)
-    tau_sw = tau_sw + tau_to[:, None] * np.exp(-since_to / ctl.torque_release_s)
-    tau = np.where(sw, tau_sw, tau)
-    fsm = np.where(sw, FSM_SWING, fsm).astype(np.int8)
+    since_to = np.maximum(t_grid[cols] - t_stance[rows], 0.0)
+    tau_sw = tau_sw + tau_to[rows] * np.exp(-since_to / ctl.torque_release_s)
+    tau[sw] = tau_sw
+    fsm[sw] = FSM_SWING
     # end of push-off generation on the whole trajectory (the torque release after toe-off
     # included): first sample after the push-off power peak with power <= 0
     power_all = -tau * omega

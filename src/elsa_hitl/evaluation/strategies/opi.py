@@ -1,0 +1,160 @@
+"""The thesis's Offline Policy Iteration as a tuning strategy, and its iterated variant.
+
+Thesis OPI (Sections 7.1-7.2): `exploration` blocks of the thesis protocol (random admissible
+updates from the mid-box setting, `sim.protocol.random_schedule`), one training run of the
+baseline configuration (Table 7.1) on the transitions of those blocks, then the greedy policy
+deployed from the last walked block for the rest of the budget:
+p_{k+1} = clip(p_k + pi(s_k), box), s_k the mean state (f - f_ref) of block k's valid cycles.
+Iterated OPI retrains on every block so far each `every` blocks and acts greedily in between.
+
+Both are scored as they are: the configuration is the thesis baseline, not tuned here.
+Until a model exists the recommendation is the starting (mid-box) setting; afterwards it is
+the greedy update from the last walked block, i.e. the setting the policy would walk next.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+
+import numpy as np
+import pandas as pd
+
+from elsa_hitl.device import TABLE_5_2, TUNED_PARAMETERS, ParameterBounds
+from elsa_hitl.evaluation.strategies.base import FloatArray, MeasuredBlock, mid_box
+from elsa_hitl.learn.config import OPIConfig
+from elsa_hitl.learn.opi import OPIModel, SolverError, train
+from elsa_hitl.learn.transitions import STATE_COLUMNS, TransitionSet, build_transition_set
+from elsa_hitl.sim.protocol import ProtocolConfig, random_schedule
+
+
+@dataclass(frozen=True)
+class OPIStrategySettings:
+    """Thesis and iterated OPI settings."""
+
+    exploration: int = 25
+    """Random protocol blocks walked before the first training run (>= 3)."""
+    every: int = 0
+    """Retrain on all blocks so far every `every` blocks after the first run; 0: train once
+    (the thesis protocol)."""
+    config: OPIConfig = field(default_factory=OPIConfig)
+    """The OPI configuration (default: the thesis baseline of Table 7.1)."""
+
+
+def transition_set(blocks: list[MeasuredBlock]) -> TransitionSet:
+    """The walked blocks, in order, as the pipeline's TransitionSet (consecutive blocks with
+    valid cycles form the real transitions; ratings z-scored over these blocks)."""
+    rows = []
+    state_frames = []
+    for b, block in enumerate(blocks):
+        p = np.asarray(block.parameters, float)
+        rows.append(
+            {
+                "participant": "P",
+                "block": b,
+                **dict(zip(TUNED_PARAMETERS, p.tolist(), strict=True)),
+                "comfort": float(block.comfort),
+                "assistance": float(block.assistance),
+            }
+        )
+        s = np.asarray(block.states, float).reshape(-1, len(STATE_COLUMNS))
+        frame = pd.DataFrame(s, columns=list(STATE_COLUMNS))
+        frame.insert(0, "cycle", np.arange(len(s)))
+        frame.insert(0, "block", b)
+        frame.insert(0, "participant", "P")
+        state_frames.append(frame)
+    states = pd.concat(state_frames, ignore_index=True)
+    return build_transition_set(states, pd.DataFrame(rows))
+
+
+def trainable(data: TransitionSet) -> TransitionSet:
+    """Only the real transitions whose outcome block is rated (the human reward needs it)."""
+    ok = np.isfinite(data.comfort_z) & np.isfinite(data.assistance_z)
+    keep = np.flatnonzero(ok[data.pairs[:, 1]])
+    return data.subset(keep.astype(np.int64))
+
+
+class OPIStrategy:
+    """Thesis OPI (`every` = 0) or iterated OPI (`every` > 0) behind the ask/tell interface."""
+
+    observes = True
+
+    def __init__(
+        self,
+        rng: np.random.Generator,
+        settings: OPIStrategySettings = OPIStrategySettings(),
+        bounds: ParameterBounds = TABLE_5_2,
+        name: str | None = None,
+    ) -> None:
+        if settings.exploration < 3:
+            raise ValueError(f"OPI needs at least 3 exploration blocks, got {settings.exploration}")
+        self.name = name or ("iterated_opi" if settings.every > 0 else "thesis_opi")
+        self._settings = settings
+        self._bounds = bounds
+        start = tuple(float(x) for x in mid_box(bounds))
+        self._schedule = random_schedule(
+            ProtocolConfig(n_blocks=settings.exploration, initial=start),  # type: ignore[arg-type]
+            rng,
+            bounds,
+        )
+        self._blocks: list[MeasuredBlock] = []
+        self._model: OPIModel | None = None
+        self._trained_on = 0
+        self.failures = 0
+        """Training runs that failed (no usable transitions or every solver failed)."""
+        self.greedy_steps: list[tuple[FloatArray, FloatArray]] = []
+        """Every greedy step the policy took: (p_k, p_{k+1})."""
+        self._next: FloatArray | None = None
+
+    @property
+    def model(self) -> OPIModel | None:
+        """The current policy (None before the first successful training run)."""
+        return self._model
+
+    def _greedy(self) -> FloatArray:
+        last = self._blocks[-1]
+        p = np.asarray(last.parameters, float)
+        s = np.asarray(last.states, float)
+        if self._model is None or len(s) == 0:
+            return p.copy()
+        a = self._model.recommend(s.mean(axis=0), p)
+        return np.asarray(self._bounds.clip_update(p, a), dtype=float)
+
+    def _train(self) -> None:
+        self._trained_on = len(self._blocks)
+        try:
+            data = trainable(transition_set(self._blocks))
+            if len(data.pairs) == 0:
+                raise ValueError("no trainable transition")
+            self._model = train(data, self._settings.config)
+        except (ValueError, SolverError, np.linalg.LinAlgError):
+            self.failures += 1
+
+    def propose(self) -> FloatArray:
+        k = len(self._blocks)
+        if k < self._settings.exploration:
+            return np.asarray(self._schedule[k], dtype=float).copy()
+        if self._next is None:
+            self._next = self._greedy()
+        p = self._next
+        if self._model is not None:
+            last = np.asarray(self._blocks[-1].parameters, float)
+            self.greedy_steps.append((last.copy(), p.copy()))
+        self._next = None
+        return p.copy()
+
+    def observe(self, block: MeasuredBlock) -> None:
+        self._blocks.append(block)
+        k = len(self._blocks)
+        every = self._settings.every
+        if k == self._settings.exploration or (
+            every > 0 and k > self._settings.exploration and (k - self._trained_on) >= every
+        ):
+            self._train()
+        self._next = self._greedy() if self._model is not None else None
+
+    def recommend(self) -> FloatArray:
+        if self._model is None or not self._blocks:
+            return mid_box(self._bounds)
+        if self._next is None:
+            self._next = self._greedy()
+        return self._next.copy()

@@ -1,0 +1,144 @@
+"""Closed-loop strategies and metrics on a hand-made participant with a known truth."""
+
+from __future__ import annotations
+
+import numpy as np
+import pandas as pd
+import pytest
+from scipy import stats
+
+from elsa_hitl.evaluation.closed_loop import (
+    EpisodeResult,
+    EpisodeSpec,
+    blocks_to_threshold,
+    bootstrap_interval,
+    episode_tables,
+    run_episodes,
+    summarise,
+    wilcoxon_against,
+)
+from elsa_hitl.evaluation.strategies import STRATEGIES, StrategySettings, make_strategy
+from elsa_hitl.evaluation.strategies.opi import OPIStrategySettings
+from elsa_hitl.evaluation.strategies.simple import RandomSearch
+from tests.evaluation.fakes import FakeBlock, QuadraticTruth, fake_walk
+
+TRUTH = QuadraticTruth()
+FAST = StrategySettings(
+    thesis_opi=OPIStrategySettings(8, 0), iterated_opi=OPIStrategySettings(6, 6)
+)
+
+
+def _run(strategies: list[str], budget: int = 12, seeds: int = 1) -> list[EpisodeResult]:
+    specs = [EpisodeSpec(0, s, n) for s in range(seeds) for n in strategies]
+    return run_episodes(specs, [None], [TRUTH], fake_walk(TRUTH), None, budget, 7, FAST)
+
+
+def test_truth_fixture_regret_zero_at_optimum_one_at_worst() -> None:
+    assert TRUTH.regret(TRUTH.p_star[None, :])[0] == pytest.approx(0.0)
+    worst = np.where(np.asarray(TRUTH.u_star) < 0.5, 1.0, 0.0)
+    p_worst = TRUTH.p_star * 0 + (np.array([0, 3, 10]) + worst * np.array([0.5, 8, 50]))
+    assert TRUTH.regret(p_worst[None, :])[0] == pytest.approx(1.0)
+
+
+def test_strategy_handed_p_star_scores_zero() -> None:
+    (res,) = _run(["oracle"])
+    assert np.allclose(res.regret, 0.0)
+    assert res.final_regret == pytest.approx(0.0, abs=1e-12)
+    assert res.cumulative_regret == pytest.approx(0.0, abs=1e-12)
+    assert res.blocks_to_threshold == 1.0
+
+
+def test_clinician_default_walks_mid_box() -> None:
+    (res,) = _run(["clinician_default"])
+    assert np.allclose(res.walked, [0.25, 7.0, 35.0])
+    assert np.allclose(res.regret, TRUTH.regret(np.array([[0.25, 7.0, 35.0]]))[0])
+
+
+def test_random_search_recommends_its_best_observed_block() -> None:
+    rng = np.random.default_rng(3)
+    rs = RandomSearch(rng, None)
+    walk = fake_walk(TRUTH)
+    rewards, params = [], []
+    for b in range(15):
+        p = rs.propose()
+        (block,) = walk([None], p[None, :], [np.random.default_rng(b)], [None])
+        rs.observe(block)
+        rewards.append(block.reward)
+        params.append(p)
+        assert np.allclose(rs.recommend(), params[int(np.argmax(rewards))])
+
+
+def test_blocks_to_threshold_and_cumulative_regret_on_a_hand_made_trace() -> None:
+    trace = np.array([0.5, 0.2, 0.06, 0.05, 0.01, 0.3])
+    assert blocks_to_threshold(trace, 0.05) == 4.0
+    assert np.isnan(blocks_to_threshold(trace, 0.001))
+    z = np.zeros((6, 3))
+    walked = np.array([1.0, 0.5, 0.25, 0.0, 0.0, 0.25])
+    res = EpisodeResult(0, 0, "random_search", z, z, trace, walked)
+    assert res.cumulative_regret == pytest.approx(2.0)
+    assert res.final_regret == pytest.approx(0.3)
+    row = res.summary()
+    assert row["blocks_to_threshold"] == 4.0 and row["reached_threshold"]
+
+
+def test_bootstrap_interval_brackets_the_mean_and_collapses_on_constants() -> None:
+    x = np.random.default_rng(0).normal(1.0, 0.1, 200)
+    lo, hi = bootstrap_interval(x, 0.9, 4000, 1)
+    se = x.std(ddof=1) / np.sqrt(len(x))
+    assert lo < x.mean() < hi
+    assert hi - lo == pytest.approx(2 * 1.645 * se, rel=0.15)
+    assert bootstrap_interval(np.full(10, 0.3)) == pytest.approx((0.3, 0.3))
+
+
+def test_wilcoxon_against_matches_scipy_on_known_pairs() -> None:
+    a = np.array([0.1, 0.2, 0.05, 0.3, 0.15, 0.22, 0.4, 0.01])
+    b = a + np.array([0.05, 0.1, -0.02, 0.2, 0.07, 0.09, 0.3, 0.04])
+    ep = pd.DataFrame(
+        {
+            "member": np.tile(np.arange(8), 2),
+            "strategy": ["random_search"] * 8 + ["gp_bo"] * 8,
+            "final_regret": np.concatenate([b, a]),
+        }
+    )
+    w = wilcoxon_against(ep)
+    ref = stats.wilcoxon(b, a)
+    assert w.loc[0, "p_value"] == pytest.approx(ref.pvalue)
+    assert w.loc[0, "median_difference"] == pytest.approx(np.median(b - a))
+    same = ep.assign(final_regret=np.concatenate([a, a]))
+    assert wilcoxon_against(same).loc[0, "p_value"] == 1.0
+
+
+def test_every_strategy_runs_and_tables_are_sorted() -> None:
+    results = _run(list(STRATEGIES), budget=14, seeds=2)
+    episodes, traces = episode_tables(results[::-1])
+    assert list(episodes["strategy"][: len(STRATEGIES)]) == list(STRATEGIES)
+    assert len(traces) == 14 * len(results)
+    assert episodes["final_regret"].between(0, 1).all()
+    opi = episodes[episodes["strategy"].isin(["thesis_opi", "iterated_opi"])]
+    assert (opi["one_step_total"] > 0).all() and (opi["failures"] == 0).all()
+    table = summarise(episodes)
+    assert table.loc[table["strategy"] == "oracle", "final_regret_mean"].item() < 1e-12
+
+
+def test_same_streams_for_every_strategy_and_grouping_independence() -> None:
+    together = _run(["random_search", "gp_bo"], budget=8)
+    alone = _run(["gp_bo"], budget=8)
+    assert np.array_equal(together[1].regret, alone[0].regret)
+    assert np.array_equal(together[1].walked, alone[0].walked)
+
+
+def test_thesis_opi_explores_the_protocol_then_acts_greedily() -> None:
+    rng = np.random.default_rng(0)
+    st = make_strategy("thesis_opi", rng, None, settings=FAST)
+    walk = fake_walk(TRUTH)
+    prev: FakeBlock | None = None
+    for b in range(12):
+        p = st.propose()
+        if b < 8:
+            assert np.allclose(st.recommend(), [0.25, 7.0, 35.0])
+        if b == 0:
+            assert np.allclose(p, [0.25, 7.0, 35.0])
+        (prev,) = walk([None], p[None, :], [np.random.default_rng(b)], [prev])
+        st.observe(prev)
+    assert st.model is not None  # type: ignore[attr-defined]
+    assert len(st.greedy_steps) == 4  # type: ignore[attr-defined]

@@ -33,6 +33,10 @@ class QuadraticTruth:
         return np.asarray(-np.sum((u - np.asarray(self.u_star)) ** 2, axis=1), dtype=float)
 
     @property
+    def j_star(self) -> float:
+        return 0.0
+
+    @property
     def j_min(self) -> float:
         far = np.where(np.asarray(self.u_star) < 0.5, 1.0, 0.0)
         return float(-np.sum((far - np.asarray(self.u_star)) ** 2))
@@ -58,7 +62,7 @@ def fake_walk(truth: QuadraticTruth, noise: float = 0.02, n_cycles: int = 12) ->
     the measured reward follow J with noise."""
 
     def walk_batch(
-        members: Any, parameters: NDArray[np.float64], rngs: Any, previous: Any
+        members: Any, parameters: NDArray[np.float64], rngs: Any, previous: Any, block: int
     ) -> list[FakeBlock]:
         out = []
         for p, rng in zip(np.atleast_2d(parameters), rngs, strict=True):

@@ -61,7 +61,7 @@ def test_random_search_recommends_its_best_observed_block() -> None:
     rewards, params = [], []
     for b in range(15):
         p = rs.propose()
-        (block,) = walk([None], p[None, :], [np.random.default_rng(b)], [None])
+        (block,) = walk([None], p[None, :], [np.random.default_rng(b)], None, b)
         rs.observe(block)
         rewards.append(block.reward)
         params.append(p)
@@ -138,7 +138,16 @@ def test_thesis_opi_explores_the_protocol_then_acts_greedily() -> None:
             assert np.allclose(st.recommend(), [0.25, 7.0, 35.0])
         if b == 0:
             assert np.allclose(p, [0.25, 7.0, 35.0])
-        (prev,) = walk([None], p[None, :], [np.random.default_rng(b)], [prev])
+        (prev,) = walk([None], p[None, :], [np.random.default_rng(b)], None, b)
         st.observe(prev)
     assert st.model is not None  # type: ignore[attr-defined]
     assert len(st.greedy_steps) == 4  # type: ignore[attr-defined]
+
+
+def test_dataset_size_rows_per_K_with_shares_in_range() -> None:
+    from elsa_hitl.evaluation.closed_loop import dataset_size_episode
+
+    df = dataset_size_episode(0, 0, None, TRUTH, fake_walk(TRUTH), [6, 10], 3, 7)
+    assert list(df["K"]) == [6, 10] and not df["failed"].any()
+    assert df["final_regret"].between(0, 1).all()
+    assert df[["deployed_share", "offline_share"]].stack().between(0, 1).all()

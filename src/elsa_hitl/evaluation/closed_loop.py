@@ -65,16 +65,35 @@ class Truth(Protocol):
         """Noise-free J at parameters (m, 3) -> (m,)."""
         ...
 
-    def regret(self, p: ArrayLike) -> FloatArray:
-        """Normalised regret (J* - J(p)) / (J* - J_min) in [0, 1], (m, 3) -> (m,)."""
+    @property
+    def j_star(self) -> float:
+        """J(p*)."""
+        ...
+
+    @property
+    def j_min(self) -> float:
+        """The smallest J over the box."""
         ...
 
 
 WalkBatch = Callable[
-    [Sequence[Any], FloatArray, Sequence[np.random.Generator], Sequence[Any]],
+    [Sequence[Any], FloatArray, Sequence[np.random.Generator], FloatArray, int],
     Sequence[MeasuredBlock],
 ]
-"""walk_batch(members, parameters (m, 3), rngs, previous blocks or None) -> m blocks."""
+"""walk_batch(members, parameters (m, 3), rngs, previous (m, 3), block) -> m blocks: previous
+holds the parameters of each one's preceding block (a NaN row: none, no carry-over); block is
+the position in the session (the environment's fatigue drift)."""
+
+
+def values_at(truth: Truth, *points: ArrayLike) -> list[FloatArray]:
+    """J at several point sets (each (m_i, 3)) in one truth call on their unique rows."""
+    arrays = [np.asarray(p, float).reshape(-1, 3) for p in points]
+    allp = np.vstack(arrays) if arrays else np.empty((0, 3))
+    if len(allp) == 0:
+        return [np.empty(0) for _ in arrays]
+    uniq, inverse = np.unique(allp, axis=0, return_inverse=True)
+    vals = np.asarray(truth.value(uniq), float)[np.ravel(inverse)]
+    return np.split(vals, np.cumsum([len(a) for a in arrays])[:-1])
 
 
 def stream(root: int, *key: int) -> np.random.Generator:
@@ -97,9 +116,19 @@ def one_step_share(truth: Truth, steps: Sequence[tuple[FloatArray, FloatArray]])
     """(improving, total): greedy steps p_k -> p_{k+1} with J(p_{k+1}) > J(p_k)."""
     if not steps:
         return 0, 0
-    before = truth.value(np.vstack([a for a, _ in steps]))
-    after = truth.value(np.vstack([b for _, b in steps]))
+    before, after = values_at(
+        truth, np.vstack([a for a, _ in steps]), np.vstack([b for _, b in steps])
+    )
     return int(np.sum(after > before)), len(steps)
+
+
+def regret_of(truth: Truth, values: ArrayLike) -> FloatArray:
+    """Normalised regret (J* - J) / (J* - J_min) of J values, clipped to [0, 1]."""
+    span = truth.j_star - truth.j_min
+    v = np.asarray(values, float)
+    if span <= 0:
+        return np.zeros(v.shape)
+    return np.asarray(np.clip((truth.j_star - v) / span, 0.0, 1.0), dtype=float)
 
 
 @dataclass(frozen=True)
@@ -199,26 +228,31 @@ def run_episodes(
     threshold: float = 0.05,
 ) -> list[EpisodeResult]:
     """Run episodes in lockstep (one batched walk per block over all episodes that observe),
-    each with its own streams: the results do not depend on how episodes are grouped.
+    each with its own streams, so results do not depend on how episodes are grouped; then
+    score them on the truth, one batched truth call per member.
 
     members[i], truths[i] belong to member index i of the specs."""
     settings = settings or StrategySettings()
     strategies: list[Strategy] = []
     for sp in specs:
-        rng = stream(
-            root_seed, STRATEGY_STREAM, sp.member_index, sp.seed, STRATEGIES.index(sp.strategy)
-        )
+        key = (sp.member_index, sp.seed, STRATEGIES.index(sp.strategy))
         strategies.append(
-            make_strategy(sp.strategy, rng, reward, truths[sp.member_index].p_star, settings)
+            make_strategy(
+                sp.strategy,
+                stream(root_seed, STRATEGY_STREAM, *key),
+                reward,
+                truths[sp.member_index].p_star if sp.strategy == "oracle" else None,
+                settings,
+            )
         )
     n = len(specs)
     walked = np.empty((n, budget, 3))
     recommended = np.empty((n, budget, 3))
-    previous: list[Any] = [None] * n
+    previous = np.full((n, 3), np.nan)
+    active = [e for e, st in enumerate(strategies) if st.observes]
     for b in range(budget):
         for e, st in enumerate(strategies):
             walked[e, b] = st.propose()
-        active = [e for e, st in enumerate(strategies) if st.observes]
         if active:
             blocks = walk_batch(
                 [members[specs[e].member_index] for e in active],
@@ -227,36 +261,43 @@ def run_episodes(
                     stream(root_seed, ENV_STREAM, specs[e].member_index, specs[e].seed, b)
                     for e in active
                 ],
-                [previous[e] for e in active],
+                previous[active],
+                b,
             )
             for e, block in zip(active, blocks, strict=True):
                 strategies[e].observe(block)
-                previous[e] = block
+            previous[active] = walked[active, b]
         for e, st in enumerate(strategies):
             recommended[e, b] = st.recommend()
-    results = []
-    for e, (sp, st) in enumerate(zip(specs, strategies, strict=True)):
-        truth = truths[sp.member_index]
-        improved = total = failures = 0
-        if isinstance(st, OPIStrategy):
-            improved, total = one_step_share(truth, st.greedy_steps)
-            failures = st.failures
-        results.append(
-            EpisodeResult(
-                member=sp.member_index,
-                seed=sp.seed,
-                strategy=sp.strategy,
+    results: dict[int, EpisodeResult] = {}
+    for m in sorted({sp.member_index for sp in specs}):
+        mine = [e for e, sp in enumerate(specs) if sp.member_index == m]
+        truth = truths[m]
+        sets: list[ArrayLike] = []
+        for e in mine:
+            st = strategies[e]
+            steps = st.greedy_steps if isinstance(st, OPIStrategy) else []
+            sets += [recommended[e], walked[e]]
+            sets += [np.vstack([a for a, _ in steps]) if steps else np.empty((0, 3))]
+            sets += [np.vstack([c for _, c in steps]) if steps else np.empty((0, 3))]
+        vals = values_at(truth, *sets)
+        for i, e in enumerate(mine):
+            rec, wal, before, after = vals[4 * i : 4 * i + 4]
+            st = strategies[e]
+            results[e] = EpisodeResult(
+                member=specs[e].member_index,
+                seed=specs[e].seed,
+                strategy=specs[e].strategy,
                 walked=walked[e],
                 recommended=recommended[e],
-                regret=np.asarray(truth.regret(recommended[e]), float),
-                walked_regret=np.asarray(truth.regret(walked[e]), float),
+                regret=regret_of(truth, rec),
+                walked_regret=regret_of(truth, wal),
                 threshold=threshold,
-                one_step_improved=improved,
-                one_step_total=total,
-                failures=failures,
+                one_step_improved=int(np.sum(after > before)),
+                one_step_total=len(after),
+                failures=st.failures if isinstance(st, OPIStrategy) else 0,
             )
-        )
-    return results
+    return [results[e] for e in range(n)]
 
 
 def episode_tables(results: Sequence[EpisodeResult]) -> tuple[pd.DataFrame, pd.DataFrame]:
@@ -295,62 +336,80 @@ def dataset_size_episode(
         stream(root_seed, DATASET_STREAM, member_index, seed),
     )[:n_max]
     blocks: list[MeasuredBlock] = []
-    previous: Any = None
+    previous = np.full((1, 3), np.nan)
     for b in range(n_max):
         env = stream(root_seed, ENV_STREAM, member_index, seed, b)
-        previous = walk_batch([member], schedule[b : b + 1], [env], [previous])[0]
-        blocks.append(previous)
-    rows = []
-    for K in sorted(int(k) for k in sizes):
-        row: dict[str, Any] = {"member": member_index, "seed": seed, "K": K}
+        blocks.append(walk_batch([member], schedule[b : b + 1], [env], previous, b)[0])
+        previous = schedule[b : b + 1]
+    bounds = settings.config.bounds
+
+    def greedy(model: Any, block: MeasuredBlock) -> FloatArray:
+        p = np.asarray(block.parameters, float)
+        s = np.asarray(block.states, float)
+        return p.copy() if len(s) == 0 else bounds.clip_update(p, model.recommend(s.mean(0), p))
+
+    sizes_sorted = sorted(int(k) for k in sizes)
+    models: dict[int, Any] = {}
+    for K in sizes_sorted:
         try:
             data = trainable(transition_set(blocks[:K]))
             if len(data.pairs) == 0:
                 raise ValueError("no trainable transition")
-            model = train(data, settings.config)
+            models[K] = train(data, settings.config)
         except (ValueError, SolverError, np.linalg.LinAlgError):
+            continue
+    ok = [K for K in sizes_sorted if K in models]
+    # offline: the greedy update from every training block with valid cycles
+    offline = {
+        K: [
+            (np.asarray(b.parameters, float), greedy(models[K], b))
+            for b in blocks[:K]
+            if len(b.states)
+        ]
+        for K in ok
+    }
+    # deployed: greedy from the last training block, all K in lockstep (one batched walk)
+    last = {K: blocks[K - 1] for K in ok}
+    deployed_steps: dict[int, list[tuple[FloatArray, FloatArray]]] = {K: [] for K in ok}
+    for j in range(deployed):
+        if not ok:
+            break
+        origin = np.vstack([np.asarray(last[K].parameters, float) for K in ok])
+        nxt = np.vstack([greedy(models[K], last[K]) for K in ok])
+        walked = walk_batch(
+            [member] * len(ok),
+            nxt,
+            [stream(root_seed, DEPLOY_STREAM, member_index, seed, K, j) for K in ok],
+            origin,
+            n_max + j,
+        )
+        for i, K in enumerate(ok):
+            deployed_steps[K].append((origin[i], nxt[i]))
+            last[K] = walked[i]
+    final = {K: greedy(models[K], last[K]) for K in ok}
+    sets: list[ArrayLike] = []
+    for K in ok:
+        for steps in (offline[K], deployed_steps[K]):
+            sets += [np.vstack([a for a, _ in steps]) if steps else np.empty((0, 3))]
+            sets += [np.vstack([c for _, c in steps]) if steps else np.empty((0, 3))]
+        sets.append(final[K][None, :])
+    vals = values_at(truth, *sets)
+    rows = []
+    for K in sizes_sorted:
+        row: dict[str, Any] = {"member": member_index, "seed": seed, "K": K}
+        if K not in models:
             row.update(
                 final_regret=np.nan, deployed_share=np.nan, offline_share=np.nan, failed=True
             )
-            rows.append(row)
-            continue
-        # offline: greedy update from every training block
-        starts, ends = [], []
-        for blk in blocks[:K]:
-            s = np.asarray(blk.states, float)
-            if len(s):
-                p = np.asarray(blk.parameters, float)
-                starts.append(p)
-                ends.append(settings.config.bounds.clip_update(p, model.recommend(s.mean(0), p)))
-        off_imp, off_tot = one_step_share(truth, list(zip(starts, ends, strict=True)))
-        # deployed: greedy from the last training block
-        last = blocks[K - 1]
-        steps = []
-        for j in range(deployed):
-            p = np.asarray(last.parameters, float)
-            s = np.asarray(last.states, float)
-            nxt = (
-                p
-                if len(s) == 0
-                else settings.config.bounds.clip_update(p, model.recommend(s.mean(0), p))
+        else:
+            i = ok.index(K)
+            ob, oa, db, da, fv = vals[5 * i : 5 * i + 5]
+            row.update(
+                final_regret=float(regret_of(truth, fv)[0]),
+                deployed_share=float(np.mean(da > db)) if len(da) else np.nan,
+                offline_share=float(np.mean(oa > ob)) if len(oa) else np.nan,
+                failed=False,
             )
-            steps.append((p, nxt))
-            env = stream(root_seed, DEPLOY_STREAM, member_index, seed, K, j)
-            last = walk_batch([member], nxt[None, :], [env], [last])[0]
-        p = np.asarray(last.parameters, float)
-        s = np.asarray(last.states, float)
-        final = (
-            p
-            if len(s) == 0
-            else settings.config.bounds.clip_update(p, model.recommend(s.mean(0), p))
-        )
-        dep_imp, dep_tot = one_step_share(truth, steps)
-        row.update(
-            final_regret=float(truth.regret(final[None, :])[0]),
-            deployed_share=dep_imp / dep_tot if dep_tot else np.nan,
-            offline_share=off_imp / off_tot if off_tot else np.nan,
-            failed=False,
-        )
         rows.append(row)
     return pd.DataFrame(rows)
 

@@ -1,2 +1,4 @@
-"""Evaluation against ground truth: the virtual cohort's block environment, tuning strategies
-in closed loop and their scores on the noise-free truth (only this package may read it)."""
+"""Evaluation against ground truth: the block environment, and (next) the closed-loop study.
+
+The only package besides the simulator that may use the truth oracle (`elsa_hitl.sim.truth`).
+"""

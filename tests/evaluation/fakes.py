@@ -76,3 +76,29 @@ def fake_walk(truth: QuadraticTruth, noise: float = 0.02, n_cycles: int = 12) ->
         return out
 
     return walk_batch
+
+
+@dataclass(frozen=True)
+class FakeWorld:
+    """A cohort of quadratic participants with different optima (the study's World)."""
+
+    optima: tuple[tuple[float, float, float], ...] = ((0.4, 0.9, 0.6), (0.1, 0.2, 0.95))
+
+    def member(self, index: int) -> Any:
+        return index
+
+    def truth(self, index: int) -> QuadraticTruth:
+        return QuadraticTruth(self.optima[index])
+
+    def walk_batch(self, n_blocks: int) -> Any:
+        truths = [self.truth(i) for i in range(len(self.optima))]
+
+        def batch(
+            members: Any, parameters: NDArray[np.float64], rngs: Any, previous: Any, block: int
+        ) -> list[FakeBlock]:
+            return [
+                fake_walk(truths[m])([m], p[None, :], [r], None, block)[0]
+                for m, p, r in zip(members, parameters, rngs, strict=True)
+            ]
+
+        return batch

@@ -41,10 +41,11 @@ from elsa_hitl.evaluation.strategies import (
 from elsa_hitl.evaluation.strategies.opi import (
     OPIStrategy,
     OPIStrategySettings,
+    train_locked,
     trainable,
     transition_set,
 )
-from elsa_hitl.learn.opi import SolverError, train
+from elsa_hitl.learn.opi import SolverError
 from elsa_hitl.sim.protocol import ProtocolConfig, random_schedule
 
 FloatArray = NDArray[np.float64]
@@ -355,7 +356,7 @@ def dataset_size_episode(
             data = trainable(transition_set(blocks[:K]))
             if len(data.pairs) == 0:
                 raise ValueError("no trainable transition")
-            models[K] = train(data, settings.config)
+            models[K] = train_locked(data, settings.config)
         except (ValueError, SolverError, np.linalg.LinAlgError):
             continue
     ok = [K for K in sizes_sorted if K in models]

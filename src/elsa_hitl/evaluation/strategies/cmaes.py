@@ -37,9 +37,13 @@ class CMAES:
         settings: CMAESSettings = CMAESSettings(),
         bounds: ParameterBounds = TABLE_5_2,
     ) -> None:
+        def randn(*shape: int) -> FloatArray:  # pycma's default draws from numpy's global RNG
+            return np.asarray(rng.standard_normal(shape), dtype=float)
+
         opts: dict[str, object] = {
             "bounds": [0.0, 1.0],
             "seed": int(rng.integers(1, 2**31 - 1)),  # pycma: seed 0 would mean "from the clock"
+            "randn": randn,
             "verbose": -9,
         }
         if settings.popsize > 0:

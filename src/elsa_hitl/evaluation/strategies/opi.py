@@ -14,6 +14,7 @@ the greedy update from the last walked block, i.e. the setting the policy would 
 
 from __future__ import annotations
 
+import threading
 from dataclasses import dataclass, field
 
 import numpy as np
@@ -22,9 +23,23 @@ import pandas as pd
 from elsa_hitl.device import TABLE_5_2, TUNED_PARAMETERS, ParameterBounds
 from elsa_hitl.evaluation.strategies.base import FloatArray, MeasuredBlock, mid_box
 from elsa_hitl.learn.config import OPIConfig
-from elsa_hitl.learn.opi import OPIModel, SolverError, train
+from elsa_hitl.learn.opi import OPIModel, SolverError, _evaluation_problem, train
 from elsa_hitl.learn.transitions import STATE_COLUMNS, TransitionSet, build_transition_set
 from elsa_hitl.sim.protocol import ProtocolConfig, random_schedule
+
+TRAIN_LOCK = threading.Lock()
+"""learn.opi caches one parametrised cvxpy problem per shape and solves it in place, which is
+not thread-safe: threaded Dask workers (processes=False) take turns through this lock."""
+
+
+def train_locked(data: TransitionSet, config: OPIConfig) -> OPIModel:
+    """`learn.opi.train`, one thread at a time within a process."""
+    with TRAIN_LOCK:
+        # learn.opi reuses one cached cvxpy problem per shape, and a cached problem's solves
+        # depend on the solves before it (solver warm state): a fresh problem per training
+        # run makes a run's result independent of what this process trained before it.
+        _evaluation_problem.cache_clear()
+        return train(data, config)
 
 
 @dataclass(frozen=True)
@@ -125,7 +140,7 @@ class OPIStrategy:
             data = trainable(transition_set(self._blocks))
             if len(data.pairs) == 0:
                 raise ValueError("no trainable transition")
-            self._model = train(data, self._settings.config)
+            self._model = train_locked(data, self._settings.config)
         except (ValueError, SolverError, np.linalg.LinAlgError):
             self.failures += 1
 

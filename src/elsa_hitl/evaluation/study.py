@@ -1,0 +1,362 @@
+"""The closed-loop study at scale: settings, the virtual cohort as a `World`, and Dask.
+
+The study is a set of independent tasks, one per (participant, seed) with the requested
+strategies in lockstep (`closed_loop.run_episodes`). Every random draw comes from integer-keyed
+SeedSequences (closed_loop module docstring) and results are sorted by (participant, seed,
+strategy), so the numbers do not depend on the number of workers, on which worker runs a task,
+or on the order tasks finish.
+
+Where it runs: `open_client(scheduler, workers)` connects to `scheduler` (params.yaml
+`closed_loop.scheduler`) or, when that is empty, to the DASK_SCHEDULER_ADDRESS environment
+variable; with neither it starts a LocalCluster of `workers` single-threaded processes (BLAS
+pinned to one thread: the OPI solves are small and thread contention costs 4x here).
+`workers = 0` runs the tasks in this process without Dask (debugging, tiny tests).
+"""
+
+from __future__ import annotations
+
+import contextlib
+import os
+from collections.abc import Callable, Iterator, Sequence
+from dataclasses import dataclass, field
+from typing import Any, Protocol
+
+import numpy as np
+import pandas as pd
+from numpy.typing import ArrayLike
+
+from elsa_hitl.evaluation.closed_loop import (
+    EpisodeResult,
+    EpisodeSpec,
+    FloatArray,
+    Truth,
+    WalkBatch,
+    dataset_size_episode,
+    episode_tables,
+    run_episodes,
+)
+from elsa_hitl.evaluation.strategies import STRATEGIES, StrategySettings
+from elsa_hitl.evaluation.strategies.bo import GPBOSettings
+from elsa_hitl.evaluation.strategies.cmaes import CMAESSettings
+from elsa_hitl.evaluation.strategies.opi import OPIStrategySettings
+from elsa_hitl.learn.opi import config_from_params
+from elsa_hitl.sim.truth import RewardConfig
+
+
+@dataclass(frozen=True)
+class ClosedLoopSettings:
+    """The `closed_loop` section of params.yaml, typed (`settings_from_params`)."""
+
+    participants: int = 20
+    """Cohort size (member 0 is VP01)."""
+    seeds: int = 3
+    """Independent repetitions per participant and strategy."""
+    budget: int = 50
+    """Walking blocks per episode, the same for every strategy."""
+    cohort_seed: int = 20260101
+    """Seed of `sim.cohort.make_cohort`."""
+    seed: int = 20261214
+    """Root of every SeedSequence of the study (environment noise and strategies)."""
+    threshold: float = 0.05
+    """Normalised regret counted as tuned (blocks until regret <= threshold)."""
+    reward: RewardConfig = field(default_factory=RewardConfig)
+    """The objective every strategy maximises and the truth scores (thesis baseline weights)."""
+    strategies: StrategySettings = field(default_factory=StrategySettings)
+    """Each strategy's settings."""
+    dataset_sizes: tuple[int, ...] = (10, 15, 25, 52, 100, 200)
+    """K of the dataset-size study (random protocol blocks before training)."""
+    dataset_deployed: int = 10
+    """Greedy blocks deployed after training in the dataset-size study."""
+    dataset_seeds: int = 1
+    """Seeds per participant of the dataset-size study."""
+    interval: float = 0.9
+    """Level of the bootstrap intervals over participants."""
+    n_boot: int = 2000
+    """Bootstrap resamples."""
+    scheduler: str = ""
+    """Dask scheduler address; empty: DASK_SCHEDULER_ADDRESS, else a LocalCluster."""
+    workers: int = 2
+    """LocalCluster worker processes (0: no Dask, in-process)."""
+
+
+def settings_from_params(
+    participants: int = 20,
+    seeds: int = 3,
+    budget: int = 50,
+    cohort_seed: int = 20260101,
+    seed: int = 20261214,
+    threshold: float = 0.05,
+    lambda_h: float = 0.5,
+    alpha: float = 0.5,
+    feature_weights: str = "uniform",
+    thesis_opi_exploration: int = 25,
+    iterated_opi_exploration: int = 10,
+    iterated_opi_every: int = 10,
+    gp_bo_initial: int = 5,
+    gp_bo_xi: float = 0.01,
+    gp_bo_candidates: int = 3000,
+    cma_sigma0: float = 0.3,
+    cma_popsize: int = 0,
+    dataset_sizes: str = "10,15,25,52,100,200",
+    dataset_deployed: int = 10,
+    dataset_seeds: int = 1,
+    interval: float = 0.9,
+    n_boot: int = 2000,
+    scheduler: str = "",
+    workers: int = 2,
+    opi: dict[str, Any] | None = None,
+) -> ClosedLoopSettings:
+    """ClosedLoopSettings from the flat `closed_loop` section; `opi` is the `train` section
+    (the thesis baseline OPI configuration both OPI strategies use, unchanged)."""
+    weights = (
+        (1.0,) * 6
+        if feature_weights == "uniform"
+        else tuple(float(x) for x in str(feature_weights).split(","))
+    )
+    reward = RewardConfig(lambda_h=float(lambda_h), alpha=float(alpha), weights=weights)
+    train_params = dict(opi or {})
+    train_params.pop("small_dataset_transitions", None)
+    config = config_from_params(**train_params)
+    strategies = StrategySettings(
+        thesis_opi=OPIStrategySettings(int(thesis_opi_exploration), 0, config),
+        iterated_opi=OPIStrategySettings(
+            int(iterated_opi_exploration), int(iterated_opi_every), config
+        ),
+        gp_bo=GPBOSettings(int(gp_bo_initial), float(gp_bo_xi), int(gp_bo_candidates)),
+        cma_es=CMAESSettings(float(cma_sigma0), int(cma_popsize)),
+    )
+    return ClosedLoopSettings(
+        participants=int(participants),
+        seeds=int(seeds),
+        budget=int(budget),
+        cohort_seed=int(cohort_seed),
+        seed=int(seed),
+        threshold=float(threshold),
+        reward=reward,
+        strategies=strategies,
+        dataset_sizes=tuple(int(x) for x in str(dataset_sizes).split(",")),
+        dataset_deployed=int(dataset_deployed),
+        dataset_seeds=int(dataset_seeds),
+        interval=float(interval),
+        n_boot=int(n_boot),
+        scheduler=str(scheduler or ""),
+        workers=int(workers),
+    )
+
+
+# --------------------------------------------------------------------------- the world
+
+
+class World(Protocol):
+    """Participants, their truths and the environment, rebuilt cheaply in any worker."""
+
+    def member(self, index: int) -> Any:
+        """Participant `index`."""
+        ...
+
+    def truth(self, index: int) -> Truth:
+        """The truth oracle of participant `index`."""
+        ...
+
+    def walk_batch(self, n_blocks: int) -> WalkBatch:
+        """The block environment of a session of `n_blocks` blocks."""
+        ...
+
+
+@dataclass(frozen=True)
+class MemberTruth:
+    """A member's truth with its optimum and worst value precomputed (the cohort stage's
+    optima table), J evaluated by `sim.truth.objective`."""
+
+    member: Any
+    reward: RewardConfig
+    p_star: FloatArray
+    j_star: float
+    j_min: float
+
+    def value(self, p: ArrayLike) -> FloatArray:
+        from elsa_hitl.sim.truth import objective
+
+        return np.asarray(objective(self.member, self.reward, np.atleast_2d(p)), dtype=float)
+
+
+@dataclass(frozen=True)
+class CohortWorld:
+    """The virtual cohort (`sim.cohort.make_cohort`) with its optima table (one row per
+    member: d_plant_star, theta_trig_star, tau_lim_star, J_star, J_min)."""
+
+    participants: int
+    cohort_seed: int
+    reward: RewardConfig
+    optima: tuple[tuple[float, float, float, float, float], ...]
+
+    def _members(self) -> list[Any]:
+        from elsa_hitl.sim.cohort import make_cohort
+
+        return make_cohort(self.participants, self.cohort_seed)
+
+    def member(self, index: int) -> Any:
+        return self._members()[index]
+
+    def truth(self, index: int) -> Truth:
+        d, t, tau, j_star, j_min = self.optima[index]
+        return MemberTruth(self.member(index), self.reward, np.array([d, t, tau]), j_star, j_min)
+
+    def walk_batch(self, n_blocks: int) -> WalkBatch:
+        from elsa_hitl.evaluation.environment import walk_many
+
+        def batch(
+            members: Sequence[Any],
+            parameters: FloatArray,
+            rngs: Sequence[np.random.Generator],
+            previous: FloatArray,
+            block: int,
+        ) -> Sequence[Any]:
+            return walk_many(list(members), parameters, list(rngs), previous, block, n_blocks)
+
+        return batch
+
+
+def optima_rows(frame: pd.DataFrame) -> tuple[tuple[float, float, float, float, float], ...]:
+    """The optima table (cohort stage output) as CohortWorld wants it, in member order."""
+    cols = ["d_plant_star", "theta_trig_star", "tau_lim_star", "J_star", "J_min"]
+    return tuple(tuple(float(x) for x in row) for row in frame[cols].to_numpy(float))  # type: ignore[misc]
+
+
+def truth_row(member: Any, reward: RewardConfig) -> dict[str, Any]:
+    """One row of the optima table: `sim.truth.truth_summary` (dense grid + refinement)."""
+    from elsa_hitl.sim.truth import truth_summary
+
+    return dict(truth_summary(member, reward))
+
+
+# --------------------------------------------------------------------------- running
+
+
+@contextlib.contextmanager
+def open_client(scheduler: str = "", workers: int = 2, processes: bool = True) -> Iterator[Any]:
+    """A Dask client (module docstring); None when workers == 0 and no scheduler is set."""
+    address = scheduler or os.environ.get("DASK_SCHEDULER_ADDRESS", "")
+    if not address and workers <= 0:
+        yield None
+        return
+    from distributed import Client, LocalCluster
+
+    if address:
+        with Client(address) as client:  # type: ignore[no-untyped-call]
+            yield client
+        return
+    extra: dict[str, Any] = {}
+    if processes:  # the nanny sets these before the worker imports numpy
+        extra["env"] = {"OMP_NUM_THREADS": "1", "OPENBLAS_NUM_THREADS": "1", "MKL_NUM_THREADS": "1"}
+    with (
+        LocalCluster(  # type: ignore[no-untyped-call]
+            n_workers=workers,
+            threads_per_worker=1,
+            processes=processes,
+            dashboard_address=":0",
+            **extra,
+        ) as cluster,
+        Client(cluster) as client,  # type: ignore[no-untyped-call]
+    ):
+        yield client
+
+
+def _single_thread(fn: Callable[..., Any], *args: Any) -> Any:
+    from threadpoolctl import threadpool_limits
+
+    with threadpool_limits(limits=1):
+        return fn(*args)
+
+
+def _episode_task(
+    world: World,
+    specs: tuple[EpisodeSpec, ...],
+    settings: ClosedLoopSettings,
+) -> list[EpisodeResult]:
+    idx = sorted({s.member_index for s in specs})
+    members = {i: world.member(i) for i in idx}
+    truths = {i: world.truth(i) for i in idx}
+    n = max(idx) + 1
+    return list(
+        run_episodes(
+            specs,
+            [members.get(i) for i in range(n)],
+            [truths.get(i) for i in range(n)],  # type: ignore[misc]
+            world.walk_batch(settings.budget),
+            settings.reward,
+            settings.budget,
+            settings.seed,
+            settings.strategies,
+            settings.threshold,
+        )
+    )
+
+
+def _dataset_task(
+    world: World, member_index: int, seed: int, settings: ClosedLoopSettings
+) -> pd.DataFrame:
+    n_blocks = max(settings.dataset_sizes) + settings.dataset_deployed
+    return dataset_size_episode(
+        member_index,
+        seed,
+        world.member(member_index),
+        world.truth(member_index),
+        world.walk_batch(n_blocks),
+        settings.dataset_sizes,
+        settings.dataset_deployed,
+        settings.seed,
+        settings.strategies.thesis_opi,
+    )
+
+
+def _map(client: Any, fn: Callable[..., Any], calls: list[tuple[Any, ...]]) -> list[Any]:
+    """fn(*call) for every call, on the client's workers or in process, in call order."""
+    if client is None:
+        return [_single_thread(fn, *c) for c in calls]
+    futures = [client.submit(_single_thread, fn, *c, pure=False) for c in calls]
+    return list(client.gather(futures))
+
+
+def run_study(
+    world: World,
+    strategies: Sequence[str],
+    settings: ClosedLoopSettings,
+    client: Any = None,
+) -> tuple[pd.DataFrame, pd.DataFrame]:
+    """(episodes, traces) of every participant x seed x strategy, sorted (module docstring)."""
+    unknown = [s for s in strategies if s not in STRATEGIES]
+    if unknown:
+        raise ValueError(f"unknown strategies {unknown}; known: {', '.join(STRATEGIES)}")
+    calls = [
+        (world, tuple(EpisodeSpec(m, s, name) for name in strategies), settings)
+        for m in range(settings.participants)
+        for s in range(settings.seeds)
+    ]
+    results = [r for part in _map(client, _episode_task, calls) for r in part]
+    return episode_tables(results)
+
+
+def run_dataset_size(
+    world: World, settings: ClosedLoopSettings, client: Any = None
+) -> pd.DataFrame:
+    """Rows (member, seed, K) of the dataset-size study, sorted."""
+    calls = [
+        (world, m, s, settings)
+        for m in range(settings.participants)
+        for s in range(settings.dataset_seeds)
+    ]
+    frames: list[pd.DataFrame] = _map(client, _dataset_task, calls)
+    return (
+        pd.concat(frames, ignore_index=True)
+        .sort_values(["member", "seed", "K"])
+        .reset_index(drop=True)
+    )
+
+
+def compute_optima(
+    members: Sequence[Any], reward: RewardConfig, client: Any = None
+) -> pd.DataFrame:
+    """The optima table of a cohort (one truth_summary per member, in parallel)."""
+    rows = _map(client, truth_row, [(m, reward) for m in members])
+    return pd.DataFrame(rows)

@@ -1,0 +1,61 @@
+"""The study runner: results do not depend on the number of Dask workers."""
+
+from __future__ import annotations
+
+import pandas as pd
+
+from elsa_hitl.evaluation.strategies import StrategySettings
+from elsa_hitl.evaluation.strategies.opi import OPIStrategySettings
+from elsa_hitl.evaluation.study import (
+    ClosedLoopSettings,
+    open_client,
+    run_dataset_size,
+    run_study,
+    settings_from_params,
+)
+from tests.evaluation.fakes import FakeWorld
+
+TINY = ClosedLoopSettings(
+    participants=2,
+    seeds=2,
+    budget=10,
+    strategies=StrategySettings(
+        thesis_opi=OPIStrategySettings(6, 0), iterated_opi=OPIStrategySettings(4, 3)
+    ),
+    dataset_sizes=(5, 8),
+    dataset_deployed=2,
+)
+NAMES = ["thesis_opi", "iterated_opi", "gp_bo", "cma_es", "random_search", "oracle"]
+
+
+def _study(workers: int) -> tuple[pd.DataFrame, pd.DataFrame, pd.DataFrame]:
+    with open_client("", workers, processes=False) as client:
+        episodes, traces = run_study(FakeWorld(), NAMES, TINY, client)
+        sizes = run_dataset_size(FakeWorld(), TINY, client)
+    return episodes, traces, sizes
+
+
+def test_same_numbers_with_one_and_two_workers_and_without_dask() -> None:
+    one, two, none = _study(1), _study(2), _study(0)
+    for a, b, c in zip(one, two, none, strict=True):
+        pd.testing.assert_frame_equal(a, b)
+        pd.testing.assert_frame_equal(a, c)
+    episodes, _traces, sizes = one
+    assert len(episodes) == 2 * 2 * len(NAMES)
+    assert list(episodes[["member", "seed"]].drop_duplicates().itertuples(index=False)) == [
+        (0, 0),
+        (0, 1),
+        (1, 0),
+        (1, 1),
+    ]
+    assert len(sizes) == 2 * 2
+
+
+def test_settings_from_params_mirror_the_section() -> None:
+    s = settings_from_params(
+        participants=3, dataset_sizes="10,20", thesis_opi_exploration=12, opi={"gamma": 0.8}
+    )
+    assert s.participants == 3 and s.dataset_sizes == (10, 20)
+    assert s.strategies.thesis_opi.exploration == 12
+    assert s.strategies.thesis_opi.config.gamma == 0.8
+    assert s.strategies.iterated_opi.config.gamma == 0.8

@@ -73,3 +73,30 @@ retain:
 
 report:
   band_from_iteration: 5      # ||dS||_F band measured from this iteration on (Appendix B.2)
+
+closed_loop:                # the closed-loop study on the virtual cohort (stages cohort, closed_loop@strategy, dataset_size, compare)
+  participants: 20          # cohort size (member 0 is VP01)
+  seeds: 3                  # repetitions per participant and strategy
+  budget: 50                # walking blocks per episode, the same for every strategy
+  cohort_seed: 20260101     # sim.cohort.make_cohort
+  seed: 20261214            # root of every SeedSequence (environment noise per participant/seed/block; strategies)
+  threshold: 0.05           # normalised regret counted as tuned
+  lambda_h: 0.5             # the objective J every strategy maximises and the truth scores ...
+  alpha: 0.5                # ... (the thesis baseline of the train section; no action cost)
+  feature_weights: uniform
+  thesis_opi_exploration: 25  # random protocol blocks before the single training run (train-section OPI)
+  iterated_opi_exploration: 10  # first training run after this many blocks ...
+  iterated_opi_every: 10    # ... then retrained on every block so far each this many blocks
+  gp_bo_initial: 5          # uniform random blocks before the GP proposes
+  gp_bo_xi: 0.01            # Expected-Improvement margin
+  gp_bo_candidates: 3000    # random candidates the acquisition is maximised over
+  cma_sigma0: 0.3           # CMA-ES initial step (share of each parameter's range)
+  cma_popsize: 0            # 0: pycma's default (7 for 3 parameters)
+  dataset_sizes: "10,15,25,52,100,200"  # K of the dataset-size study
+  dataset_deployed: 10      # greedy blocks deployed after offline training
+  dataset_seeds: 1          # seeds per participant of the dataset-size study
+  interval: 0.9             # bootstrap interval level over participants
+  n_boot: 2000              # bootstrap resamples
+  scheduler: ""             # Dask scheduler address; "" uses DASK_SCHEDULER_ADDRESS, else a LocalCluster
+  workers: 2                # LocalCluster worker processes (0: in-process, no Dask)
+  chunk: 10                 # (participant, seed) episodes per Dask task, walked in one batch

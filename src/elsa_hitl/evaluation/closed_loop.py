@@ -500,3 +500,58 @@ def summarise(
         row["reached_share"] = float(ep["reached_threshold"].mean())
         rows.append(row)
     return pd.DataFrame(rows)
+
+
+def learning_curve(
+    results: pd.DataFrame, level: float = 0.9, n_boot: int = 2000, seed: int = 0
+) -> pd.DataFrame:
+    """Per K of the dataset-size study, over participants (seed means): mean, median and
+    bootstrap interval of the final regret and of the deployed and offline one-step shares,
+    and the number of failed training runs."""
+    rows = []
+    for K in sorted(int(k) for k in results["K"].unique()):
+        part = results[results["K"] == K]
+        row: dict[str, Any] = {"K": K, "participants": part["member"].nunique()}
+        for metric in ("final_regret", "deployed_share", "offline_share"):
+            v = part.groupby("member")[metric].mean().to_numpy(float)
+            finite = v[np.isfinite(v)]
+            lo, hi = bootstrap_interval(v, level, n_boot, seed)
+            row[f"{metric}_mean"] = float(finite.mean()) if finite.size else float("nan")
+            row[f"{metric}_median"] = float(np.median(finite)) if finite.size else float("nan")
+            row[f"{metric}_lo"], row[f"{metric}_hi"] = lo, hi
+        row["failed"] = int(part["failed"].sum())
+        rows.append(row)
+    return pd.DataFrame(rows)
+
+
+def headline(summary: pd.DataFrame, tests: pd.DataFrame, budget: int) -> str:
+    """One plain sentence on the headline numbers: the best learning strategy by median final
+    regret, the thesis OPI's median final regret, and whether the difference to GP-BO is
+    significant (paired Wilcoxon, 5 %). Generated from the numbers, good or bad."""
+    med = {
+        str(n): float(v)
+        for n, v in zip(summary["strategy"], summary["final_regret_median"], strict=True)
+    }
+    learners = [n for n in med if n not in ("oracle", "clinician_default")]
+    if not learners:
+        return "No learning strategy was run."
+    best = min(learners, key=lambda n: med[n])
+
+    def pct(name: str) -> str:
+        return f"{100 * med[name]:.0f} %"
+
+    parts = [
+        f"After {budget} blocks, {best.replace('_', ' ')} leaves the median participant "
+        f"{pct(best)} of J's range below their true optimum"
+    ]
+    if "thesis_opi" in med and best != "thesis_opi":
+        t = tests[(tests["strategy"] == "thesis_opi") & (tests["metric"] == "final_regret")]
+        sig = (
+            f" (paired Wilcoxon against GP-BO p = {float(t['p_value'].to_numpy(float)[0]):.2g})"
+            if len(t)
+            else ""
+        )
+        parts.append(f"the thesis OPI leaves {pct('thesis_opi')}{sig}")
+    if "clinician_default" in med:
+        parts.append(f"the untuned mid-box default {pct('clinician_default')}")
+    return "; ".join(parts) + "."

@@ -77,6 +77,9 @@ class ClosedLoopSettings:
     """Dask scheduler address; empty: DASK_SCHEDULER_ADDRESS, else a LocalCluster."""
     workers: int = 2
     """LocalCluster worker processes (0: no Dask, in-process)."""
+    chunk: int = 10
+    """(participant, seed) episodes per Dask task, walked in lockstep (the environment is
+    vectorised over blocks); the numbers do not depend on it."""
 
 
 def settings_from_params(
@@ -104,6 +107,7 @@ def settings_from_params(
     n_boot: int = 2000,
     scheduler: str = "",
     workers: int = 2,
+    chunk: int = 10,
     opi: dict[str, Any] | None = None,
 ) -> ClosedLoopSettings:
     """ClosedLoopSettings from the flat `closed_loop` section; `opi` is the `train` section
@@ -141,6 +145,7 @@ def settings_from_params(
         n_boot=int(n_boot),
         scheduler=str(scheduler or ""),
         workers=int(workers),
+        chunk=max(int(chunk), 1),
     )
 
 
@@ -328,10 +333,18 @@ def run_study(
     unknown = [s for s in strategies if s not in STRATEGIES]
     if unknown:
         raise ValueError(f"unknown strategies {unknown}; known: {', '.join(STRATEGIES)}")
+    pairs = [(m, s) for m in range(settings.participants) for s in range(settings.seeds)]
     calls = [
-        (world, tuple(EpisodeSpec(m, s, name) for name in strategies), settings)
-        for m in range(settings.participants)
-        for s in range(settings.seeds)
+        (
+            world,
+            tuple(
+                EpisodeSpec(m, s, name)
+                for m, s in pairs[i : i + settings.chunk]
+                for name in strategies
+            ),
+            settings,
+        )
+        for i in range(0, len(pairs), settings.chunk)
     ]
     results = [r for part in _map(client, _episode_task, calls) for r in part]
     return episode_tables(results)

@@ -50,6 +50,17 @@ from elsa_hitl.sim.protocol import ProtocolConfig, random_schedule
 
 FloatArray = NDArray[np.float64]
 
+LABELS = {
+    "thesis_opi": "the thesis OPI",
+    "iterated_opi": "iterated OPI",
+    "gp_bo": "GP-BO",
+    "cma_es": "CMA-ES",
+    "random_search": "random search",
+    "clinician_default": "the clinician default",
+    "oracle": "the oracle",
+}
+"""Names of the strategies in sentences."""
+
 ENV_STREAM, STRATEGY_STREAM, DATASET_STREAM, DEPLOY_STREAM = 0, 1, 2, 3
 """First spawn-key entry of each family of random streams."""
 
@@ -541,7 +552,7 @@ def headline(summary: pd.DataFrame, tests: pd.DataFrame, budget: int) -> str:
         return f"{100 * med[name]:.0f} %"
 
     parts = [
-        f"After {budget} blocks, {best.replace('_', ' ')} leaves the median participant "
+        f"After {budget} blocks, {LABELS.get(best, best)} leaves the median participant "
         f"{pct(best)} of J's range below their true optimum"
     ]
     if "thesis_opi" in med and best != "thesis_opi":

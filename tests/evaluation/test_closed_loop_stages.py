@@ -1,0 +1,95 @@
+"""Stages closed_loop@strategy, dataset_size and compare on a hand-made cohort (file I/O,
+tables, the generated headline), and the figures drawn from their outputs."""
+
+from __future__ import annotations
+
+import json
+from pathlib import Path
+
+import pandas as pd
+import pytest
+from matplotlib.figure import Figure
+
+from elsa_hitl.figures.closed_loop import (
+    fig_cohort,
+    fig_final_regret,
+    fig_learning_curve,
+    fig_regret_curves,
+)
+from elsa_hitl.stages import closed_loop as stage
+from elsa_hitl.stages import dataset_size as ds_stage
+from elsa_hitl.stages.compare import run_compare
+from tests.evaluation.fakes import FakeWorld
+
+SECTION = dict(
+    participants=2,
+    seeds=1,
+    budget=10,
+    thesis_opi_exploration=6,
+    iterated_opi_exploration=4,
+    iterated_opi_every=3,
+    dataset_sizes="5,8",
+    dataset_deployed=2,
+    workers=0,
+    n_boot=200,
+)
+NAMES = ["thesis_opi", "gp_bo", "random_search", "clinician_default", "oracle"]
+
+
+@pytest.fixture(scope="module")
+def project(tmp_path_factory: pytest.TempPathFactory) -> Path:
+    root = tmp_path_factory.mktemp("project")
+    mp = pytest.MonkeyPatch()
+    mp.setattr(stage, "cohort_world", lambda base, settings: FakeWorld())
+    mp.setattr(ds_stage, "cohort_world", lambda base, settings: FakeWorld())
+    for name in NAMES:
+        stage.run_closed_loop(name, root, **SECTION)
+    ds_stage.run_dataset_size(root, **SECTION)
+    mp.undo()
+    return root
+
+
+def test_strategy_stage_writes_its_folder(project: Path) -> None:
+    out = project / "data" / "closed_loop" / "runs" / "gp_bo"
+    episodes = pd.read_parquet(out / "episodes.parquet")
+    traces = pd.read_parquet(out / "traces.parquet")
+    assert len(episodes) == 2 and len(traces) == 2 * 10
+    assert set(pd.read_csv(out / "summary.csv")["strategy"]) == {"gp_bo"}
+
+
+def test_compare_reads_every_run_and_states_a_headline(project: Path) -> None:
+    res = run_compare(project, **SECTION)
+    assert list(res.summary["strategy"]) == NAMES
+    assert set(res.wilcoxon["strategy"]) == set(NAMES) - {"gp_bo"}
+    assert res.headline.startswith("After 10 blocks")
+    assert "thesis OPI" in res.headline or "thesis opi" in res.headline
+    metrics = json.loads((project / "data" / "metrics" / "closed_loop.json").read_text())
+    assert metrics["headline"] == res.headline
+    for fig in (fig_regret_curves(res.traces), fig_final_regret(res.episodes)):
+        assert isinstance(fig, Figure)
+
+
+def test_dataset_size_stage_and_learning_curve(project: Path) -> None:
+    curve = pd.read_csv(project / "data" / "closed_loop" / "dataset_size" / "curve.csv")
+    assert list(curve["K"]) == [5, 8]
+    assert isinstance(fig_learning_curve(curve, 2), Figure)
+
+
+def test_cohort_figure_from_tables() -> None:
+    members = pd.DataFrame(
+        {
+            "archetypes": ["", "flat"],
+            "mass_kg": [75, 90],
+            "speed_kmh": [1, 1.1],
+            "noise_sd": [0.5, 1.4],
+        }
+    )
+    optima = pd.DataFrame(
+        {
+            "d_plant_star": [0.2, 0.5],
+            "theta_trig_star": [11, 6],
+            "tau_lim_star": [50, 60],
+            "interior": [False, False],
+        }
+    )
+    assert isinstance(fig_cohort(members, optima), Figure)

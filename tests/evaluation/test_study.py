@@ -51,6 +51,13 @@ def test_same_numbers_with_one_and_two_workers_and_without_dask() -> None:
     assert len(sizes) == 2 * 2
 
 
+def test_settings_refuse_an_exploration_that_fills_the_budget() -> None:
+    import pytest
+
+    with pytest.raises(ValueError, match="thesis_opi_exploration"):
+        settings_from_params(budget=20, thesis_opi_exploration=25)
+
+
 def test_settings_from_params_mirror_the_section() -> None:
     s = settings_from_params(
         participants=3, dataset_sizes="10,20", thesis_opi_exploration=12, opi={"gamma": 0.8}

@@ -112,6 +112,15 @@ def settings_from_params(
 ) -> ClosedLoopSettings:
     """ClosedLoopSettings from the flat `closed_loop` section; `opi` is the `train` section
     (the thesis baseline OPI configuration both OPI strategies use, unchanged)."""
+    for name, k in (
+        ("thesis_opi_exploration", thesis_opi_exploration),
+        ("iterated_opi_exploration", iterated_opi_exploration),
+    ):
+        if not 3 <= int(k) < int(budget):
+            raise ValueError(
+                f"closed_loop.{name} = {k} must be at least 3 and below budget = {budget}: "
+                "the policy would never be deployed"
+            )
     weights = (
         (1.0,) * 6
         if feature_weights == "uniform"

@@ -33,6 +33,7 @@ from elsa_hitl.evaluation.study import (
     open_client,
     optima_rows,
     run_study,
+    settings_from_params,
 )
 from elsa_hitl.sim.cohort import make_cohort
 
@@ -50,8 +51,14 @@ def main() -> None:
     ap.add_argument("--workers", type=int, default=2)
     args = ap.parse_args()
     warnings.simplefilter("ignore")
-    settings = ClosedLoopSettings(
-        participants=args.participants, seeds=args.seeds, budget=args.budget, workers=args.workers
+    settings = settings_from_params(
+        participants=args.participants,
+        seeds=args.seeds,
+        budget=args.budget,
+        workers=args.workers,
+        thesis_opi_exploration=min(25, args.budget // 2),
+        iterated_opi_exploration=min(10, args.budget // 2),
+        iterated_opi_every=min(10, args.budget // 2),
     )
     members = make_cohort(settings.participants, settings.cohort_seed)
 

@@ -2,6 +2,8 @@
 
 from __future__ import annotations
 
+import dataclasses
+
 import pandas as pd
 
 from elsa_hitl.evaluation.strategies import StrategySettings
@@ -29,9 +31,11 @@ NAMES = ["thesis_opi", "iterated_opi", "gp_bo", "cma_es", "random_search", "orac
 
 
 def _study(workers: int) -> tuple[pd.DataFrame, pd.DataFrame, pd.DataFrame]:
+    # tasks grouped differently too: one episode per task with 2 workers, all in one without
+    settings = dataclasses.replace(TINY, workers=workers, chunk=1 if workers == 2 else 10)
     with open_client("", workers, processes=False) as client:
-        episodes, traces = run_study(FakeWorld(), NAMES, TINY, client)
-        sizes = run_dataset_size(FakeWorld(), TINY, client)
+        episodes, traces = run_study(FakeWorld(), NAMES, settings, client)
+        sizes = run_dataset_size(FakeWorld(), settings, client)
     return episodes, traces, sizes
 
 

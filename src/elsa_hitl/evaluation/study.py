@@ -78,8 +78,9 @@ class ClosedLoopSettings:
     workers: int = 2
     """LocalCluster worker processes (0: no Dask, in-process)."""
     chunk: int = 10
-    """(participant, seed) episodes per Dask task, walked in lockstep (the environment is
-    vectorised over blocks); the numbers do not depend on it."""
+    """Most (participant, seed) episodes per Dask task, walked in lockstep (the environment is
+    vectorised over blocks); fewer when needed to give each worker two tasks. The numbers do
+    not depend on it."""
 
 
 def settings_from_params(
@@ -343,17 +344,16 @@ def run_study(
     if unknown:
         raise ValueError(f"unknown strategies {unknown}; known: {', '.join(STRATEGIES)}")
     pairs = [(m, s) for m in range(settings.participants) for s in range(settings.seeds)]
+    # at most `chunk` episodes per task, and enough tasks to keep every worker busy (the
+    # grouping never changes the numbers: each episode has its own streams)
+    size = max(1, min(settings.chunk, -(-len(pairs) // (2 * max(settings.workers, 1)))))
     calls = [
         (
             world,
-            tuple(
-                EpisodeSpec(m, s, name)
-                for m, s in pairs[i : i + settings.chunk]
-                for name in strategies
-            ),
+            tuple(EpisodeSpec(m, s, name) for m, s in pairs[i : i + size] for name in strategies),
             settings,
         )
-        for i in range(0, len(pairs), settings.chunk)
+        for i in range(0, len(pairs), size)
     ]
     results = [r for part in _map(client, _episode_task, calls) for r in part]
     return episode_tables(results)

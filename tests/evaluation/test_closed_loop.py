@@ -151,3 +151,27 @@ def test_dataset_size_rows_per_K_with_shares_in_range() -> None:
     assert list(df["K"]) == [6, 10] and not df["failed"].any()
     assert df["final_regret"].between(0, 1).all()
     assert df[["deployed_share", "offline_share"]].stack().between(0, 1).all()
+
+
+def test_wilcoxon_without_the_reference_is_empty_and_headline_still_reads() -> None:
+    from elsa_hitl.evaluation.closed_loop import headline
+
+    ep = pd.DataFrame(
+        {
+            "member": [0, 1, 0, 1],
+            "seed": 0,
+            "strategy": ["thesis_opi", "thesis_opi", "clinician_default", "clinician_default"],
+            "final_regret": [0.3, 0.5, 0.2, 0.2],
+            "cumulative_regret": [1.0, 2.0, 1.0, 1.0],
+            "blocks_to_threshold": [np.nan] * 4,
+            "one_step_share": [0.2, 0.1, np.nan, np.nan],
+            "reached_threshold": [False] * 4,
+        }
+    )
+    tests = wilcoxon_against(ep)
+    assert tests.empty and "p_value" in tests.columns
+    text = headline(summarise(ep, n_boot=50), tests, 50)
+    assert text == (
+        "After 50 blocks, the thesis OPI leaves the median participant 40 % of J's range below "
+        "their true optimum; the untuned mid-box default 20 % (no learning strategy does better)."
+    )

@@ -479,7 +479,8 @@ def wilcoxon_against(
                 "p_value": p,
             }
         )
-    return pd.DataFrame(rows)
+    columns = ["strategy", "reference", "metric", "n", "median_difference", "statistic", "p_value"]
+    return pd.DataFrame(rows, columns=columns)
 
 
 def summarise(
@@ -564,5 +565,7 @@ def headline(summary: pd.DataFrame, tests: pd.DataFrame, budget: int) -> str:
         )
         parts.append(f"the thesis OPI leaves {pct('thesis_opi')}{sig}")
     if "clinician_default" in med:
-        parts.append(f"the untuned mid-box default {pct('clinician_default')}")
+        beaten = med["clinician_default"] <= med[best]
+        note = " (no learning strategy does better)" if beaten else ""
+        parts.append(f"the untuned mid-box default {pct('clinician_default')}{note}")
     return "; ".join(parts) + "."

@@ -179,10 +179,11 @@ def simulate_cycles(
     m = inputs.mass_kg
     ctl, act, bod = controller, actuator, body
 
-    theta = np.zeros((n, n_steps))
-    omega = np.zeros((n, n_steps))
-    tau = np.zeros((n, n_steps))
-    fsm = np.zeros((n, n_steps), dtype=np.int8)
+    # time-major buffers (one contiguous row per step), transposed after the stance loop
+    theta_t = np.zeros((n_steps, n))
+    omega_t = np.zeros((n_steps, n))
+    tau_t = np.zeros((n_steps, n))
+    fsm_t = np.zeros((n_steps, n), dtype=np.int8)
 
     th = inputs.theta_hs.astype(float).copy()
     om = np.zeros(n)
@@ -209,79 +210,124 @@ def simulate_cycles(
         )
         return phi0 + amp * (base + extra)
 
-    # sample j = state at t_j; each step solves the state at t_{j+1} implicitly
-    for j in range(n_stance_max):
-        t = t_grid[j]
-        write = t < t_stance
-        theta[write, j] = th[write]
-        omega[write, j] = om[write]
-        tn = t + dt
-        u = tn / t_stance
-        w = inputs.load_gain * np.interp(np.clip(u, 0.0, 1.0), shapes.u, shapes.load_share)
-        phi = progression(u)
-        phidot = (phi - progression(t / t_stance)) / dt
-        m_fore = w * m * GRAVITY * bod.l_fore
+    c = dt * k_conv / bod.push_off_inertia
+    l_heel_c = l_heel if np.ndim(l_heel) == 0 else np.asarray(l_heel)[None, :]
+    chunk = 64
 
-        # heel rocker (FSM 1): quasi-static Eq. 3.1 against the heel-lever moment
-        kp, dp = ctl.k_plant, inputs.d_plant
-        lever = l_heel * np.clip(1.0 - u / shapes.u_cop_at_ankle, 0.0, 1.0)
-        m_heel = -w * m * GRAVITY * lever
-        th_h = (m_heel + kp * ctl.theta_eq + dp * th / dt) / (kp + dp / dt)
-        lands = ~foot_flat & (th_h <= phi)
-        flat = foot_flat | lands
-        # foot flat before the trigger: Eq. 3.1 (plantar gains in FSM 1, dorsi gains in FSM 2)
-        k_i = np.where(rollover, ctl.k_dors, kp)
-        d_i = np.where(rollover, ctl.d_dors, dp)
-        body_drive = kb * phi + bb * phidot + bb * th / dt
-        th_f = (body_drive + k_i * ctl.theta_eq + d_i * th / dt) / (kb + bb / dt + k_i + d_i / dt)
-        tau_f = k_i * (th_f - ctl.theta_eq) + d_i * (th_f - th) / dt
-        # push-off (FSM 3): parallel spring + time-based motor torque capped at tau_lim
-        ramp = np.clip((tn - t_trig) / ctl.rise_time_s, 0.0, 1.0)
-        motor_cmd = np.minimum(
-            motor0 + (inputs.tau_lim - motor0) * np.nan_to_num(ramp), inputs.tau_lim
-        )
-        pf_vel = np.maximum(-om, 0.0)
-        avail = act.stall_torque * np.clip(1.0 - pf_vel / act.no_load_velocity, 0.0, 1.0)
-        motor = np.where(at_target, 0.0, np.minimum(motor_cmd, avail))
-        ks = act.spring_k
-        th_p = (body_drive - motor + ks * act.spring_theta0) / (kb + bb / dt + ks)
-        th_p = np.where(th_p < act.spring_theta0, (body_drive - motor) / (kb + bb / dt), th_p)
-        tau_p = _spring(th_p, act) + motor
-        lifts = triggered & flat & ~heel_off & (tau_p > m_fore)
-        # forefoot rocker (heel off): dynamics against the vaulted body
-        free = heel_off | lifts
-        c = dt * k_conv / bod.push_off_inertia
-        drive = m_fore - _spring(th, act) - motor
-        om_start = np.where(lifts, np.minimum(om, 0.0), om)
-        om_o = (om_start + c * drive) / (
-            1.0
+    def drive_terms(j0: int, j1: int) -> dict[str, FloatArray]:
+        """The state-independent terms of steps j0..j1-1 at once (rows: steps, columns:
+        cycles), with the same operations in the same order as a step would do them."""
+        t = t_grid[j0:j1][:, None]
+        tn = t_grid[j0:j1][:, None] + dt
+        u = tn / t_stance[None, :]
+        uc = np.clip(u, 0.0, 1.0)
+        w = inputs.load_gain[None, :] * np.interp(uc, shapes.u, shapes.load_share)
+        phi = progression(u)
+        phidot = (phi - progression(t / t_stance[None, :])) / dt
+        lever = l_heel_c * np.clip(1.0 - u / shapes.u_cop_at_ankle, 0.0, 1.0)
+        x_cop = -l_heel_c + (l_heel_c + bod.l_fore) * uc
+        m_pass = w * m[None, :] * GRAVITY * x_cop
+        return {
+            "phi": phi,
+            "body_drive0": kb * phi + bb * phidot,
+            "m_fore": w * m[None, :] * GRAVITY * bod.l_fore,
+            "m_heel": -w * m[None, :] * GRAVITY * lever,
+            "den_o": 1.0
             + c
             * bod.push_off_damping
             * (
                 bod.unloaded_damping_share
                 + (1.0 - bod.unloaded_damping_share) * np.clip(w, 0.0, 1.0)
-            )
-        )
-        om_o = np.maximum(om_o, -act.max_velocity)
-        th_o = th + om_o * dt
-        reach = free & (at_target | (th_o <= ctl.theta_tar))
-        th_o = np.where(reach, ctl.theta_tar, th_o)
-        om_o = np.where(reach, 0.0, om_o)
-        tau_o = np.where(
-            reach, np.minimum(m_fore, _spring(th_o, act) + motor), _spring(th_o, act) + motor
-        )
-        relands = free & ~reach & (om_o > 0.0) & (tau_p < m_fore)
-        free = free & ~relands
+            ),
+            "m_pass": m_pass,
+            "th_hold": inputs.theta_hs[None, :] + m_pass / bod.hold_stiffness,
+        }
 
-        new_th = np.where(free, th_o, np.where(flat, np.where(triggered, th_p, th_f), th_h))
-        tau_heel = kp * (th_h - ctl.theta_eq) + dp * (th_h - th) / dt
-        new_tau = np.where(free, tau_o, np.where(flat, np.where(triggered, tau_p, tau_f), tau_heel))
-        new_om = np.where(free, om_o, (new_th - th) / dt)
+    terms: dict[str, FloatArray] = {}
+    # per-cycle denominators of the implicit steps (same operations, same order)
+    den_h = ctl.k_plant + inputs.d_plant / dt
+    den_f_dors = kb + bb / dt + ctl.k_dors + ctl.d_dors / dt
+    den_f_plant = kb + bb / dt + ctl.k_plant + inputs.d_plant / dt
+    # sample j = state at t_j; each step solves the state at t_{j+1} implicitly
+    for j in range(n_stance_max):
+        if j % chunk == 0:
+            terms = drive_terms(j, min(j + chunk, n_stance_max))
+        r = j % chunk
+        t = t_grid[j]
+        write = t < t_stance
+        theta_t[j, write] = th[write]
+        omega_t[j, write] = om[write]
+        tn = t + dt
+        phi = terms["phi"][r]
+        m_fore = terms["m_fore"][r]
+
+        # heel rocker (FSM 1): quasi-static Eq. 3.1 against the heel-lever moment
+        kp, dp = ctl.k_plant, inputs.d_plant
+        m_heel = terms["m_heel"][r]
+        # cycles whose step is stored and not overridden by a missed heel strike; branches that
+        # no such cycle is in are skipped (their values would be discarded: exact)
+        live = write & ~hold
+        heel_rocker = bool((live & ~foot_flat).any())
+        if heel_rocker:
+            th_h = (m_heel + kp * ctl.theta_eq + dp * th / dt) / den_h
+            lands = ~foot_flat & (th_h <= phi)
+        else:
+            th_h = th
+            lands = np.zeros(n, bool)
+        flat = foot_flat | lands
+        # foot flat before the trigger: Eq. 3.1 (plantar gains in FSM 1, dorsi gains in FSM 2)
+        k_i = np.where(rollover, ctl.k_dors, kp)
+        d_i = np.where(rollover, ctl.d_dors, dp)
+        body_drive = terms["body_drive0"][r] + bb * th / dt
+        den_f = np.where(rollover, den_f_dors, den_f_plant)
+        th_f = (body_drive + k_i * ctl.theta_eq + d_i * th / dt) / den_f
+        tau_f = k_i * (th_f - ctl.theta_eq) + d_i * (th_f - th) / dt
+        tau_heel = kp * (th_h - ctl.theta_eq) + dp * (th_h - th) / dt if heel_rocker else th
+        if (live & triggered).any():
+            # push-off (FSM 3): parallel spring + time-based motor torque capped at tau_lim
+            ramp = np.clip((tn - t_trig) / ctl.rise_time_s, 0.0, 1.0)
+            motor_cmd = np.minimum(
+                motor0 + (inputs.tau_lim - motor0) * np.nan_to_num(ramp), inputs.tau_lim
+            )
+            pf_vel = np.maximum(-om, 0.0)
+            avail = act.stall_torque * np.clip(1.0 - pf_vel / act.no_load_velocity, 0.0, 1.0)
+            motor = np.where(at_target, 0.0, np.minimum(motor_cmd, avail))
+            ks = act.spring_k
+            th_p = (body_drive - motor + ks * act.spring_theta0) / (kb + bb / dt + ks)
+            th_p = np.where(th_p < act.spring_theta0, (body_drive - motor) / (kb + bb / dt), th_p)
+            tau_p = _spring(th_p, act) + motor
+            lifts = triggered & flat & ~heel_off & (tau_p > m_fore)
+            # forefoot rocker (heel off): dynamics against the vaulted body
+            free = heel_off | lifts
+            drive = m_fore - _spring(th, act) - motor
+            om_start = np.where(lifts, np.minimum(om, 0.0), om)
+            om_o = (om_start + c * drive) / terms["den_o"][r]
+            om_o = np.maximum(om_o, -act.max_velocity)
+            th_o = th + om_o * dt
+            reach = free & (at_target | (th_o <= ctl.theta_tar))
+            th_o = np.where(reach, ctl.theta_tar, th_o)
+            om_o = np.where(reach, 0.0, om_o)
+            tau_o = np.where(
+                reach, np.minimum(m_fore, _spring(th_o, act) + motor), _spring(th_o, act) + motor
+            )
+            relands = free & ~reach & (om_o > 0.0) & (tau_p < m_fore)
+            free = free & ~relands
+
+            new_th = np.where(free, th_o, np.where(flat, np.where(triggered, th_p, th_f), th_h))
+            new_tau = np.where(
+                free, tau_o, np.where(flat, np.where(triggered, tau_p, tau_f), tau_heel)
+            )
+            new_om = np.where(free, om_o, (new_th - th) / dt)
+        else:
+            # no live cycle in push-off yet: the same values the branches above would select
+            lifts = reach = free = np.zeros(n, bool)
+            new_th = np.where(flat, th_f, th_h)
+            new_tau = np.where(flat, tau_f, tau_heel)
+            new_om = (new_th - th) / dt
 
         # missed heel strike: the swing controller holds position against the rolling load
-        x_cop = -l_heel + (l_heel + bod.l_fore) * np.clip(u, 0.0, 1.0)
-        m_pass = w * m * GRAVITY * x_cop
-        th_hold = inputs.theta_hs + m_pass / bod.hold_stiffness
+        m_pass = terms["m_pass"][r]
+        th_hold = terms["th_hold"][r]
         new_th = np.where(hold, th_hold, new_th)
         new_om = np.where(hold, (th_hold - th) / dt, new_om)
         new_tau = np.where(hold, m_pass, new_tau)
@@ -290,12 +336,12 @@ def simulate_cycles(
             triggered, FSM_PUSH_OFF, np.where(rollover, FSM_ROLLOVER, FSM_EARLY_STANCE)
         )
         state = np.where(hold, FSM_SWING, state)
-        fsm[write, j] = state[write]
+        fsm_t[j, write] = state[write]
         if j == 0:
-            tau[:, 0] = np.where(hold, 0.0, kp * (th - ctl.theta_eq))
+            tau_t[0, :] = np.where(hold, 0.0, kp * (th - ctl.theta_eq))
         nxt = write & (tn < t_stance)
         jn = min(j + 1, n_steps - 1)
-        tau[nxt, jn] = new_tau[nxt]
+        tau_t[jn, nxt] = new_tau[nxt]
 
         # transitions, applied to cycles still in stance
         upd = write & ~hold
@@ -310,6 +356,8 @@ def simulate_cycles(
         at_target |= upd & reach
         th = np.where(write, new_th, th)
         om = np.where(write, new_om, om)
+
+    theta, omega, tau, fsm = theta_t.T, omega_t.T, tau_t.T, fsm_t.T
 
     # maximal plantarflexion after heel strike: minimum angle before the trigger (or 40 %)
     limit = np.where(np.isnan(t_trig), 0.4 * t_stance, t_trig)

@@ -353,10 +353,9 @@ def _finish_block(
         }
     )
     sel = slice(1, n_c + 1)
-    c = pd.DataFrame({key: val[sel] for key, val in truth.items()})
-    c.insert(0, "cycle", np.arange(n_c))
-    c.insert(0, "block", k)
-    c["t_hs"] = hs[sel] - t0
+    cols: dict[str, Any] = {"block": np.full(n_c, k, dtype=np.int64), "cycle": np.arange(n_c)}
+    cols.update({key: val[sel] for key, val in truth.items()})
+    cols["t_hs"] = hs[sel] - t0
     for name, arr in (
         ("t_mpa", traj.t_mpa),
         ("t_po_start", traj.t_trigger),
@@ -364,18 +363,20 @@ def _finish_block(
         ("t_po_end", traj.t_po_end),
         ("t_toe_off", traj.t_toe_off),
     ):
-        c[name] = hs[sel] - t0 + arr[sel]
-    c["stride_s"] = inputs.stride_s[sel]
-    c["corruption"] = kinds[sel]
+        cols[name] = hs[sel] - t0 + arr[sel]
+    cols["stride_s"] = inputs.stride_s[sel]
+    cols["corruption"] = kinds[sel]
     # the stride before a missed heel strike loses its end event too
-    nxt_missed = np.r_[kinds[2 : n_c + 2] == "missed_hs"]
-    c["next_hs_missed"] = nxt_missed
-    rated = c.iloc[-prot.rated_cycles :]
-    clean = rated[rated["corruption"] != "missed_hs"]
+    cols["next_hs_missed"] = np.r_[kinds[2 : n_c + 2] == "missed_hs"]
+    c = pd.DataFrame(cols)
+    # felt gait: mean over the rated cycles that had a heel strike
+    r = prot.rated_cycles
+    rated = slice(n_c - r, n_c) if 0 < r <= n_c else slice(0, n_c)  # as iloc[-r:]
+    clean = kinds[sel][rated] != "missed_hs"
     felt = (
-        float(np.nanmean(clean["drop_deg"])),
-        float(np.nanmean(clean["onset_pct"])),
-        float(np.nanmean(clean["energy_j_per_kg"])),
+        float(np.nanmean(truth["drop_deg"][sel][rated][clean])),
+        float(np.nanmean(truth["onset_pct"][sel][rated][clean])),
+        float(np.nanmean(truth["energy_j_per_kg"][sel][rated][clean])),
     )
     return table, c, felt
 
@@ -641,40 +642,107 @@ def simulate_block(
     )[0]
 
 
+def _nominal_inputs(cfg: VirtualParticipantConfig, q: FloatArray) -> CycleInputs:
+    """The nominal cycle (module docstring of `nominal_cycle_truth`) at each p of q (m, 3)."""
+    g = cfg.gait
+    m = q.shape[0]
+    ones = np.ones(m)
+    return CycleInputs(
+        stride_s=g.stride_s * ones,
+        stance_frac=g.stance_frac * ones,
+        d_plant=q[:, 0].copy(),
+        theta_trig=q[:, 1].copy(),
+        tau_lim=q[:, 2].copy(),
+        theta_hs=g.theta_hs_deg * ones,
+        theta_hs_next=g.theta_hs_deg * ones,
+        contact_angle=g.contact_angle_deg * ones,
+        progression_amp=g.progression_amp_deg * ones,
+        load_gain=ones.copy(),
+        mass_kg=g.mass_kg * ones,
+        missed_hs=np.zeros(m, bool),
+    )
+
+
+def nominal_cycle_truth_many(
+    cfgs: list[VirtualParticipantConfig], parameters: list[FloatArray], chunk: int = 512
+) -> list[dict[str, FloatArray]]:
+    """`nominal_cycle_truth` of several participants at once: parameters[i] (m_i, 3) for
+    cfgs[i]; all cycles go through one vectorised integration (`_integrate`)."""
+    shapes = stance_shapes(bundled_healthy_curves())
+    sets: list[CycleInputs] = []
+    owners: list[int] = []
+    for i, (cfg, p) in enumerate(zip(cfgs, parameters, strict=True)):
+        q = np.atleast_2d(np.asarray(p, dtype=float))
+        for lo in range(0, q.shape[0], chunk):
+            sets.append(_nominal_inputs(cfg, q[lo : lo + chunk]))
+            owners.append(i)
+    trajs = _integrate(sets, [cfgs[i] for i in owners], shapes, max_cycles=2048)
+    parts: list[list[dict[str, FloatArray]]] = [[] for _ in cfgs]
+    for inp, traj, i in zip(sets, trajs, owners, strict=True):
+        parts[i].append(_absent_push_off(traj, inp, _cycle_truth(traj, inp, cfgs[i].gait.mass_kg)))
+    out = []
+    for got in parts:
+        got = got or [_cycle_truth_empty()]
+        out.append({key: np.concatenate([d[key] for d in got]) for key in got[0]})
+    return out
+
+
+def _absent_push_off(
+    traj: CycleTrajectories, inputs: CycleInputs, truth: dict[str, FloatArray]
+) -> dict[str, FloatArray]:
+    """Nominal cycles whose dorsiflexion never reaches theta_trig have no push-off: their
+    drop is the drop to the deepest angle of early stance, push-off "starts" at toe-off
+    (delay = toe-off - MPA, onset = toe-off in % of the cycle) and its velocity, duration,
+    torque and energies are zero (instead of the session truth's NaN)."""
+    none = np.isnan(traj.t_trigger)
+    if not none.any():
+        return truth
+    out = dict(truth)
+    n = traj.theta.shape[0]
+    j_mpa = np.rint(np.nan_to_num(traj.t_mpa) / traj.dt).astype(int)
+    drop = traj.theta[np.arange(n), j_mpa] - traj.theta[:, 0]
+    out["drop_deg"] = np.where(none, drop, truth["drop_deg"])
+    out["delay_s"] = np.where(none, traj.t_toe_off - traj.t_mpa, truth["delay_s"])
+    out["onset_pct"] = np.where(none, 100.0 * traj.t_toe_off / inputs.stride_s, truth["onset_pct"])
+    for key in (
+        "peak_pf_velocity_dps",
+        "push_off_s",
+        "peak_torque_nm",
+        "energy_net_j",
+        "energy_generated_j",
+        "energy_j_per_kg",
+    ):
+        out[key] = np.where(none, 0.0, truth[key])
+    return out
+
+
+def _cycle_truth_empty() -> dict[str, FloatArray]:
+    keys = (
+        "drop_deg",
+        "delay_s",
+        "peak_pf_velocity_dps",
+        "push_off_s",
+        "peak_torque_nm",
+        "energy_net_j",
+        "energy_generated_j",
+        "energy_j_per_kg",
+        "onset_pct",
+    )
+    return {k: np.zeros(0) for k in keys}
+
+
 def nominal_cycle_truth(
-    cfg: VirtualParticipantConfig, parameters: ArrayLike, chunk: int = 2048
+    cfg: VirtualParticipantConfig, parameters: ArrayLike
 ) -> dict[str, FloatArray]:
     """True per-cycle quantities (`_cycle_truth` keys) of the nominal cycle at each p (m, 3).
 
     The nominal cycle is the participant's unperturbed gait: mean stride, stance share,
     progression, contact and heel-strike angles, unit load, no fatigue drift, no adaptation
-    transient, no corruption, no sensor noise. Vectorised over p (one cycle per row).
+    transient, no corruption, no sensor noise. Vectorised over p (one cycle per row). Where
+    the trigger angle is never reached the push-off is absent (`_absent_push_off`).
     """
     p = np.atleast_2d(np.asarray(parameters, dtype=float))
-    g = cfg.gait
-    shapes = stance_shapes(bundled_healthy_curves())
-    parts: list[dict[str, FloatArray]] = []
-    for lo in range(0, p.shape[0], chunk):
-        q = p[lo : lo + chunk]
-        m = q.shape[0]
-        ones = np.ones(m)
-        inputs = CycleInputs(
-            stride_s=g.stride_s * ones,
-            stance_frac=g.stance_frac * ones,
-            d_plant=q[:, 0].copy(),
-            theta_trig=q[:, 1].copy(),
-            tau_lim=q[:, 2].copy(),
-            theta_hs=g.theta_hs_deg * ones,
-            theta_hs_next=g.theta_hs_deg * ones,
-            contact_angle=g.contact_angle_deg * ones,
-            progression_amp=g.progression_amp_deg * ones,
-            load_gain=ones.copy(),
-            mass_kg=g.mass_kg * ones,
-            missed_hs=np.zeros(m, bool),
-        )
-        traj = simulate_cycles(inputs, shapes, cfg.controller, cfg.actuator, cfg.body)
-        parts.append(_cycle_truth(traj, inputs, g.mass_kg))
-    return {key: np.concatenate([d[key] for d in parts]) for key in parts[0]}
+    return nominal_cycle_truth_many([cfg], [p])[0]
 
 
 def noise_free_block_scores(

@@ -104,7 +104,7 @@ def main() -> None:
     # 1 and 4 on Dask
     with open_client(settings.scheduler, settings.workers) as client:
         t = time.perf_counter()
-        optima = compute_optima(members, settings.reward, client)
+        optima = compute_optima(members, settings.reward, client, settings.workers)
         t_opt = time.perf_counter() - t
         print(
             f"truth oracle: {t_opt:.1f} s for {len(members)} participants on {args.workers} workers"

@@ -238,13 +238,6 @@ def optima_rows(frame: pd.DataFrame) -> tuple[tuple[float, float, float, float, 
     return tuple(tuple(float(x) for x in row) for row in frame[cols].to_numpy(float))  # type: ignore[misc]
 
 
-def truth_row(member: Any, reward: RewardConfig) -> dict[str, Any]:
-    """One row of the optima table: `sim.truth.truth_summary` (dense grid + refinement)."""
-    from elsa_hitl.sim.truth import truth_summary
-
-    return dict(truth_summary(member, reward))
-
-
 # --------------------------------------------------------------------------- running
 
 
@@ -376,9 +369,19 @@ def run_dataset_size(
     )
 
 
+def _optima_chunk(members: Sequence[Any], reward: RewardConfig) -> pd.DataFrame:
+    from elsa_hitl.sim.truth import optima_table
+
+    return optima_table(list(members), reward)
+
+
 def compute_optima(
-    members: Sequence[Any], reward: RewardConfig, client: Any = None
+    members: Sequence[Any], reward: RewardConfig, client: Any = None, workers: int = 2
 ) -> pd.DataFrame:
-    """The optima table of a cohort (one truth_summary per member, in parallel)."""
-    rows = _map(client, truth_row, [(m, reward) for m in members])
-    return pd.DataFrame(rows)
+    """The optima table of a cohort (`sim.truth.optima_table`: one batched search per chunk of
+    members, the chunks in parallel), in member order."""
+    n = max(1, min(len(members), 2 * max(workers, 1)))
+    size = -(-len(members) // n)
+    calls = [(list(members[i : i + size]), reward) for i in range(0, len(members), size)]
+    frames: list[pd.DataFrame] = _map(client, _optima_chunk, calls)
+    return pd.concat(frames, ignore_index=True)

@@ -39,7 +39,7 @@ def run_cohort(root: Path | None = None, **section: Any) -> CohortResult:
     settings = settings_from_params(**section)
     members = make_cohort(settings.participants, settings.cohort_seed)
     with open_client(settings.scheduler, settings.workers) as client:
-        optima = compute_optima(members, settings.reward, client)
+        optima = compute_optima(members, settings.reward, client, settings.workers)
     table = cohort_table(members)
     table["comfort_range"] = table["comfort_range"].map(lambda r: f"{r[0]:.3f}-{r[1]:.3f}")
     table["assistance_range"] = table["assistance_range"].map(lambda r: f"{r[0]:.3f}-{r[1]:.3f}")

@@ -89,12 +89,18 @@ class Truth(Protocol):
 
 
 WalkBatch = Callable[
-    [Sequence[Any], FloatArray, Sequence[np.random.Generator], FloatArray, int],
+    [
+        Sequence[Any],
+        FloatArray,
+        Sequence[np.random.Generator],
+        FloatArray,
+        "int | NDArray[np.int64]",
+    ],
     Sequence[MeasuredBlock],
 ]
 """walk_batch(members, parameters (m, 3), rngs, previous (m, 3), block) -> m blocks: previous
 holds the parameters of each one's preceding block (a NaN row: none, no carry-over); block is
-the position in the session (the environment's fatigue drift)."""
+the position in the session (the environment's fatigue drift), one for all or one per block."""
 
 
 def values_at(truth: Truth, *points: ArrayLike) -> list[FloatArray]:
@@ -393,7 +399,7 @@ def dataset_size_episode(
             nxt,
             [stream(root_seed, DEPLOY_STREAM, member_index, seed, K, j) for K in ok],
             origin,
-            n_max + j,
+            np.array([K + j for K in ok], dtype=np.int64),  # right after its K training blocks
         )
         for i, K in enumerate(ok):
             deployed_steps[K].append((origin[i], nxt[i]))

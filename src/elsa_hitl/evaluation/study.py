@@ -23,7 +23,7 @@ from typing import Any, Protocol
 
 import numpy as np
 import pandas as pd
-from numpy.typing import ArrayLike
+from numpy.typing import ArrayLike, NDArray
 
 from elsa_hitl.evaluation.closed_loop import (
     EpisodeResult,
@@ -225,7 +225,7 @@ class CohortWorld:
             parameters: FloatArray,
             rngs: Sequence[np.random.Generator],
             previous: FloatArray,
-            block: int,
+            block: int | NDArray[np.int64],
         ) -> Sequence[Any]:
             return walk_many(list(members), parameters, list(rngs), previous, block, n_blocks)
 

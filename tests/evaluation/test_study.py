@@ -70,3 +70,12 @@ def test_settings_from_params_mirror_the_section() -> None:
     assert s.strategies.thesis_opi.exploration == 12
     assert s.strategies.thesis_opi.config.gamma == 0.8
     assert s.strategies.iterated_opi.config.gamma == 0.8
+
+
+def test_thesis_opi_is_the_thesis_baseline_unchanged() -> None:
+    from elsa_hitl.learn.config import OPIConfig
+
+    s = settings_from_params()
+    assert s.strategies.thesis_opi.config == OPIConfig()
+    assert s.strategies.thesis_opi.every == 0  # trained once, after the protocol blocks
+    assert s.strategies.iterated_opi.config == OPIConfig()

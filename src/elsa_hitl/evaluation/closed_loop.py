@@ -339,6 +339,7 @@ def dataset_size_episode(
     deployed: int,
     root_seed: int,
     settings: OPIStrategySettings | None = None,
+    walk_chunk: int = 50,
 ) -> pd.DataFrame:
     """Thesis OPI trained offline on the first K blocks of one random protocol walk (nested,
     so the curve over K is paired), then deployed greedily for `deployed` blocks.
@@ -353,12 +354,14 @@ def dataset_size_episode(
         ProtocolConfig(n_blocks=max(n_max, 2), initial=start),  # type: ignore[arg-type]
         stream(root_seed, DATASET_STREAM, member_index, seed),
     )[:n_max]
+    # the protocol does not depend on what is measured: walk it in batches (each block from
+    # its own stream, so batching does not change a block)
     blocks: list[MeasuredBlock] = []
-    previous = np.full((1, 3), np.nan)
-    for b in range(n_max):
-        env = stream(root_seed, ENV_STREAM, member_index, seed, b)
-        blocks.append(walk_batch([member], schedule[b : b + 1], [env], previous, b)[0])
-        previous = schedule[b : b + 1]
+    previous = np.vstack([np.full((1, 3), np.nan), schedule[:-1]])
+    for start in range(0, n_max, walk_chunk):
+        idx = np.arange(start, min(start + walk_chunk, n_max), dtype=np.int64)
+        envs = [stream(root_seed, ENV_STREAM, member_index, seed, int(b)) for b in idx]
+        blocks += list(walk_batch([member] * len(idx), schedule[idx], envs, previous[idx], idx))
     bounds = settings.config.bounds
 
     def greedy(model: Any, block: MeasuredBlock) -> FloatArray:

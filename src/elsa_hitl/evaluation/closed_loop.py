@@ -358,8 +358,8 @@ def dataset_size_episode(
     # its own stream, so batching does not change a block)
     blocks: list[MeasuredBlock] = []
     previous = np.vstack([np.full((1, 3), np.nan), schedule[:-1]])
-    for start in range(0, n_max, walk_chunk):
-        idx = np.arange(start, min(start + walk_chunk, n_max), dtype=np.int64)
+    for first in range(0, n_max, walk_chunk):
+        idx = np.arange(first, min(first + walk_chunk, n_max), dtype=np.int64)
         envs = [stream(root_seed, ENV_STREAM, member_index, seed, int(b)) for b in idx]
         blocks += list(walk_batch([member] * len(idx), schedule[idx], envs, previous[idx], idx))
     bounds = settings.config.bounds

@@ -155,6 +155,14 @@ def _interp_rows(x: FloatArray, xp: FloatArray, fp: FloatArray) -> FloatArray:
     return np.interp(x, xp, fp)
 
 
+def _interp_steps(x: FloatArray, xp: FloatArray, fp: FloatArray) -> FloatArray:
+    """np.interp of a (steps, cycles) array, evaluated cycle by cycle: x then rises from one
+    element to the next, which numpy's interval search exploits; the values are the same."""
+    if x.ndim != 2:
+        return np.asarray(np.interp(x, xp, fp), dtype=float)
+    return np.asarray(np.interp(np.ascontiguousarray(x.T), xp, fp).T, dtype=float)
+
+
 def _spring(theta: FloatArray, act: Actuator) -> FloatArray:
     return act.spring_k * np.maximum(theta - act.spring_theta0, 0.0)
 
@@ -179,11 +187,10 @@ def simulate_cycles(
     m = inputs.mass_kg
     ctl, act, bod = controller, actuator, body
 
-    # time-major buffers (one contiguous row per step), transposed after the stance loop
-    theta_t = np.zeros((n_steps, n))
-    omega_t = np.zeros((n_steps, n))
-    tau_t = np.zeros((n_steps, n))
-    fsm_t = np.zeros((n_steps, n), dtype=np.int8)
+    theta = np.zeros((n, n_steps))
+    omega = np.zeros((n, n_steps))
+    tau = np.zeros((n, n_steps))
+    fsm = np.zeros((n, n_steps), dtype=np.int8)
 
     th = inputs.theta_hs.astype(float).copy()
     om = np.zeros(n)
@@ -204,7 +211,7 @@ def simulate_cycles(
     l_heel = bod.l_heel if inputs.l_heel is None else inputs.l_heel
 
     def progression(u: FloatArray) -> FloatArray:
-        base = np.interp(np.clip(u, 0.0, 1.0), shapes.u, shapes.progression)
+        base = _interp_steps(np.clip(u, 0.0, 1.0), shapes.u, shapes.progression)
         extra = bod.post_peak_progression * np.clip(
             (u - shapes.u_peak) / (1.0 - shapes.u_peak), 0.0, 1.0
         )
@@ -221,7 +228,7 @@ def simulate_cycles(
         tn = t_grid[j0:j1][:, None] + dt
         u = tn / t_stance[None, :]
         uc = np.clip(u, 0.0, 1.0)
-        w = inputs.load_gain[None, :] * np.interp(uc, shapes.u, shapes.load_share)
+        w = inputs.load_gain[None, :] * _interp_steps(uc, shapes.u, shapes.load_share)
         phi = progression(u)
         phidot = (phi - progression(t / t_stance[None, :])) / dt
         lever = l_heel_c * np.clip(1.0 - u / shapes.u_cop_at_ankle, 0.0, 1.0)
@@ -244,6 +251,20 @@ def simulate_cycles(
         }
 
     terms: dict[str, FloatArray] = {}
+    # steps are stored in time-major tiles of `chunk` steps (a contiguous row per step) and
+    # written to the cycle-major arrays tile by tile; the torque tile has one more row, since
+    # a step writes the torque of the next sample
+    tile_th = np.zeros((chunk, n))
+    tile_om = np.zeros((chunk, n))
+    tile_fsm = np.zeros((chunk, n), dtype=np.int8)
+    tile_tau = np.zeros((chunk + 1, n))
+
+    def flush(j0: int, rows: int, tau_rows: int) -> None:
+        theta[:, j0 : j0 + rows] = tile_th[:rows].T
+        omega[:, j0 : j0 + rows] = tile_om[:rows].T
+        fsm[:, j0 : j0 + rows] = tile_fsm[:rows].T
+        tau[:, j0 : j0 + tau_rows] = tile_tau[:tau_rows].T
+
     # per-cycle denominators of the implicit steps (same operations, same order)
     den_h = ctl.k_plant + inputs.d_plant / dt
     den_f_dors = kb + bb / dt + ctl.k_dors + ctl.d_dors / dt
@@ -252,11 +273,16 @@ def simulate_cycles(
     for j in range(n_stance_max):
         if j % chunk == 0:
             terms = drive_terms(j, min(j + chunk, n_stance_max))
+            if j > 0:
+                flush(j - chunk, chunk, chunk)
+                tile_tau[0] = tile_tau[chunk]
+                for tile in (tile_th, tile_om, tile_fsm, tile_tau[1:]):
+                    tile.fill(0)
         r = j % chunk
         t = t_grid[j]
         write = t < t_stance
-        theta_t[j, write] = th[write]
-        omega_t[j, write] = om[write]
+        np.copyto(tile_th[r], th, where=write)
+        np.copyto(tile_om[r], om, where=write)
         tn = t + dt
         phi = terms["phi"][r]
         m_fore = terms["m_fore"][r]
@@ -283,47 +309,50 @@ def simulate_cycles(
         th_f = (body_drive + k_i * ctl.theta_eq + d_i * th / dt) / den_f
         tau_f = k_i * (th_f - ctl.theta_eq) + d_i * (th_f - th) / dt
         tau_heel = kp * (th_h - ctl.theta_eq) + dp * (th_h - th) / dt if heel_rocker else th
-        if (live & triggered).any():
-            # push-off (FSM 3): parallel spring + time-based motor torque capped at tau_lim
-            ramp = np.clip((tn - t_trig) / ctl.rise_time_s, 0.0, 1.0)
-            motor_cmd = np.minimum(
-                motor0 + (inputs.tau_lim - motor0) * np.nan_to_num(ramp), inputs.tau_lim
-            )
-            pf_vel = np.maximum(-om, 0.0)
+        # the values every cycle outside push-off takes (what the selections below give them)
+        lifts = np.zeros(n, bool)
+        reach = np.zeros(n, bool)
+        free = np.zeros(n, bool)
+        new_th = np.where(flat, th_f, th_h)
+        new_tau = np.where(flat, tau_f, tau_heel)
+        new_om = (new_th - th) / dt
+        po = np.flatnonzero(live & triggered)
+        if po.size:
+            # push-off (FSM 3) on its live cycles only: element by element the same operations
+            # as on all cycles (the others' results would be discarded), scattered back
+            om_s, th_s, mf_s = om[po], th[po], m_fore[po]
+            m0_s, lim_s, bd_s = motor0[po], inputs.tau_lim[po], body_drive[po]
+            at_s, flat_s, ho_s = at_target[po], flat[po], heel_off[po]
+            # parallel spring + time-based motor torque capped at tau_lim
+            ramp = np.clip((tn - t_trig[po]) / ctl.rise_time_s, 0.0, 1.0)
+            motor_cmd = np.minimum(m0_s + (lim_s - m0_s) * ramp, lim_s)
+            pf_vel = np.maximum(-om_s, 0.0)
             avail = act.stall_torque * np.clip(1.0 - pf_vel / act.no_load_velocity, 0.0, 1.0)
-            motor = np.where(at_target, 0.0, np.minimum(motor_cmd, avail))
+            motor = np.where(at_s, 0.0, np.minimum(motor_cmd, avail))
             ks = act.spring_k
-            th_p = (body_drive - motor + ks * act.spring_theta0) / (kb + bb / dt + ks)
-            th_p = np.where(th_p < act.spring_theta0, (body_drive - motor) / (kb + bb / dt), th_p)
+            th_p = (bd_s - motor + ks * act.spring_theta0) / (kb + bb / dt + ks)
+            th_p = np.where(th_p < act.spring_theta0, (bd_s - motor) / (kb + bb / dt), th_p)
             tau_p = _spring(th_p, act) + motor
-            lifts = triggered & flat & ~heel_off & (tau_p > m_fore)
+            lifts_s = flat_s & ~ho_s & (tau_p > mf_s)
             # forefoot rocker (heel off): dynamics against the vaulted body
-            free = heel_off | lifts
-            drive = m_fore - _spring(th, act) - motor
-            om_start = np.where(lifts, np.minimum(om, 0.0), om)
-            om_o = (om_start + c * drive) / terms["den_o"][r]
+            free_s = ho_s | lifts_s
+            drive = mf_s - _spring(th_s, act) - motor
+            om_start = np.where(lifts_s, np.minimum(om_s, 0.0), om_s)
+            om_o = (om_start + c * drive) / terms["den_o"][r][po]
             om_o = np.maximum(om_o, -act.max_velocity)
-            th_o = th + om_o * dt
-            reach = free & (at_target | (th_o <= ctl.theta_tar))
-            th_o = np.where(reach, ctl.theta_tar, th_o)
-            om_o = np.where(reach, 0.0, om_o)
-            tau_o = np.where(
-                reach, np.minimum(m_fore, _spring(th_o, act) + motor), _spring(th_o, act) + motor
-            )
-            relands = free & ~reach & (om_o > 0.0) & (tau_p < m_fore)
-            free = free & ~relands
-
-            new_th = np.where(free, th_o, np.where(flat, np.where(triggered, th_p, th_f), th_h))
-            new_tau = np.where(
-                free, tau_o, np.where(flat, np.where(triggered, tau_p, tau_f), tau_heel)
-            )
-            new_om = np.where(free, om_o, (new_th - th) / dt)
-        else:
-            # no live cycle in push-off yet: the same values the branches above would select
-            lifts = reach = free = np.zeros(n, bool)
-            new_th = np.where(flat, th_f, th_h)
-            new_tau = np.where(flat, tau_f, tau_heel)
-            new_om = (new_th - th) / dt
+            th_o = th_s + om_o * dt
+            reach_s = free_s & (at_s | (th_o <= ctl.theta_tar))
+            th_o = np.where(reach_s, ctl.theta_tar, th_o)
+            om_o = np.where(reach_s, 0.0, om_o)
+            tau_so = _spring(th_o, act) + motor
+            tau_o = np.where(reach_s, np.minimum(mf_s, tau_so), tau_so)
+            relands = free_s & ~reach_s & (om_o > 0.0) & (tau_p < mf_s)
+            free_s = free_s & ~relands
+            th_new = np.where(free_s, th_o, np.where(flat_s, th_p, th_h[po]))
+            new_th[po] = th_new
+            new_tau[po] = np.where(free_s, tau_o, np.where(flat_s, tau_p, tau_heel[po]))
+            new_om[po] = np.where(free_s, om_o, (th_new - th_s) / dt)
+            lifts[po], reach[po], free[po] = lifts_s, reach_s, free_s
 
         # missed heel strike: the swing controller holds position against the rolling load
         m_pass = terms["m_pass"][r]
@@ -336,12 +365,12 @@ def simulate_cycles(
             triggered, FSM_PUSH_OFF, np.where(rollover, FSM_ROLLOVER, FSM_EARLY_STANCE)
         )
         state = np.where(hold, FSM_SWING, state)
-        fsm_t[j, write] = state[write]
+        np.copyto(tile_fsm[r], state, where=write, casting="unsafe")
         if j == 0:
-            tau_t[0, :] = np.where(hold, 0.0, kp * (th - ctl.theta_eq))
+            tile_tau[0, :] = np.where(hold, 0.0, kp * (th - ctl.theta_eq))
         nxt = write & (tn < t_stance)
-        jn = min(j + 1, n_steps - 1)
-        tau_t[jn, nxt] = new_tau[nxt]
+        # the next sample's torque (n_stance_max < n_steps, so j + 1 is always a sample)
+        np.copyto(tile_tau[r + 1], new_tau, where=nxt)
 
         # transitions, applied to cycles still in stance
         upd = write & ~hold
@@ -357,7 +386,9 @@ def simulate_cycles(
         th = np.where(write, new_th, th)
         om = np.where(write, new_om, om)
 
-    theta, omega, tau, fsm = theta_t.T, omega_t.T, tau_t.T, fsm_t.T
+    j_last_tile = (n_stance_max - 1) // chunk * chunk
+    rows_left = n_stance_max - j_last_tile
+    flush(j_last_tile, rows_left, min(rows_left + 1, n_steps - j_last_tile))
 
     # maximal plantarflexion after heel strike: minimum angle before the trigger (or 40 %)
     limit = np.where(np.isnan(t_trig), 0.4 * t_stance, t_trig)
@@ -366,30 +397,34 @@ def simulate_cycles(
 
     # ---- swing: quintic return to the next heel-strike angle that starts with the toe-off
     # velocity (no velocity jump) and ends at rest: p(s) = p0 + V s + c3 s^3 + c4 s^4 + c5 s^5
+    # (evaluated on the swing samples only, element by element as on the whole grid)
     th_to = th
     om_to = om
     t_sw = inputs.stride_s - t_stance
-    t_move = (ctl.swing_return_fraction * t_sw)[:, None]
-    s = np.clip((t_grid[None, :] - t_stance[:, None]) / t_move, 0.0, 1.0)
-    big_d = (inputs.theta_hs_next - th_to)[:, None]
-    big_v = om_to[:, None] * t_move
+    t_move = ctl.swing_return_fraction * t_sw
+    sw = t_grid[None, :] >= t_stance[:, None]
+    rows, cols = np.nonzero(sw)
+    tm = t_move[rows]
+    s = np.clip((t_grid[cols] - t_stance[rows]) / tm, 0.0, 1.0)
+    big_d = inputs.theta_hs_next - th_to
+    big_v = om_to * t_move
     c3, c4, c5 = 10 * big_d - 6 * big_v, -15 * big_d + 8 * big_v, 6 * big_d - 3 * big_v
+    big_v, c3, c4, c5 = big_v[rows], c3[rows], c4[rows], c5[rows]
     pos = big_v * s + c3 * s**3 + c4 * s**4 + c5 * s**5
-    vel = (big_v + 3 * c3 * s**2 + 4 * c4 * s**3 + 5 * c5 * s**4) / t_move
-    acc = (6 * c3 * s + 12 * c4 * s**2 + 20 * c5 * s**3) / t_move**2
+    vel = (big_v + 3 * c3 * s**2 + 4 * c4 * s**3 + 5 * c5 * s**4) / tm
+    acc = (6 * c3 * s + 12 * c4 * s**2 + 20 * c5 * s**3) / tm**2
     moving = s < 1.0
     vel = np.where(moving, vel, 0.0)
     acc = np.where(moving, acc, 0.0)
-    sw = t_grid[None, :] >= t_stance[:, None]
-    theta = np.where(sw, th_to[:, None] + pos, theta)
-    omega = np.where(sw, vel, omega)
+    theta[sw] = th_to[rows] + pos
+    omega[sw] = vel
     tau_sw = -(bod.foot_inertia * RAD_PER_DEG * acc + bod.swing_damping * vel)
     # the low-level current loop ramps the stance torque down after toe-off
     tau_to = tau[np.arange(n), np.clip(np.rint(t_stance / dt).astype(int) - 1, 0, n_steps - 1)]
-    since_to = np.maximum(t_grid[None, :] - t_stance[:, None], 0.0)
-    tau_sw = tau_sw + tau_to[:, None] * np.exp(-since_to / ctl.torque_release_s)
-    tau = np.where(sw, tau_sw, tau)
-    fsm = np.where(sw, FSM_SWING, fsm).astype(np.int8)
+    since_to = np.maximum(t_grid[cols] - t_stance[rows], 0.0)
+    tau_sw = tau_sw + tau_to[rows] * np.exp(-since_to / ctl.torque_release_s)
+    tau[sw] = tau_sw
+    fsm[sw] = FSM_SWING
     # end of push-off generation on the whole trajectory (the torque release after toe-off
     # included): first sample after the push-off power peak with power <= 0
     power_all = -tau * omega

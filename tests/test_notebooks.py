@@ -22,6 +22,10 @@ STAGE_OF = {
     "07_ablation": ("ablations", "validate"),
     "08_retain": ("retain", "validate"),
     "09_report": "report",
+    "10_cohort": "closed_loop",
+    "11_closed_loop": "closed_loop",
+    "12_dataset_size": "closed_loop",
+    "13_compare": "closed_loop",
 }
 
 
@@ -51,6 +55,7 @@ def test_parameters_cell_mirrors_params_yaml(path):
         params.update(all_params[name])
     params.pop("small_dataset_transitions", None) if path.stem != "05_train" else None
     found = parameters_of(path)
+    found.pop("strategy", None) if path.stem == "11_closed_loop" else None
     if path.stem == "07_ablation":  # one stage per axis: the axis, then every axis's values
         assert found.pop("axis") in all_params["ablations"]
     assert found == params

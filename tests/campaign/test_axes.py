@@ -72,7 +72,9 @@ def test_every_thesis_figure_of_the_axis_is_registered(axis):
     assert set(registered) == figure_ids(axis.thesis_material), axis.name
     assert len(registered) == len(set(registered))
     for spec in axis.figures:
-        assert axis_figure_caption(spec) == CAPTIONS[spec.caption_key or spec.figure]
+        assert axis_figure_caption(spec) == (
+            f"**Figure {spec.figure}.** {CAPTIONS[spec.caption_key or spec.figure]}"
+        )
         assert spec.title.startswith(f"Figure {spec.figure} ")
     assert axis.figures_note
 

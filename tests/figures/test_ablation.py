@@ -227,4 +227,4 @@ def test_every_registered_figure_is_drawn_with_its_title_and_has_a_caption(spec)
     assert spec.title in titles
     assert spec.figure in spec.title
     caption = fa.axis_figure_caption(spec)
-    assert caption and caption == fa.CAPTIONS[spec.caption_key or spec.figure]
+    assert caption == f"**Figure {spec.figure}.** {fa.CAPTIONS[spec.caption_key or spec.figure]}"

@@ -16,6 +16,7 @@ pinned to one thread: the OPI solves are small and thread contention costs 4x he
 from __future__ import annotations
 
 import contextlib
+import inspect
 import os
 from collections.abc import Callable, Iterator, Sequence
 from dataclasses import dataclass, field
@@ -39,7 +40,7 @@ from elsa_hitl.evaluation.strategies import STRATEGIES, StrategySettings
 from elsa_hitl.evaluation.strategies.bo import GPBOSettings
 from elsa_hitl.evaluation.strategies.cmaes import CMAESSettings
 from elsa_hitl.evaluation.strategies.opi import OPIStrategySettings
-from elsa_hitl.learn.opi import config_from_params
+from elsa_hitl.learn.config import OPIConfig, config_from_params
 from elsa_hitl.sim.truth import RewardConfig
 
 
@@ -130,7 +131,10 @@ def settings_from_params(
     reward = RewardConfig(lambda_h=float(lambda_h), alpha=float(alpha), weights=weights)
     train_params = dict(opi or {})
     train_params.pop("small_dataset_transitions", None)
-    config = config_from_params(**train_params)
+    # the thesis baseline (OPIConfig's defaults, which params.yaml's train section mirrors):
+    # the whole train section is parsed like the train stage's; a few fields override it
+    full = set(train_params) >= set(inspect.signature(config_from_params).parameters)
+    config = config_from_params(**train_params) if full else OPIConfig().replace(**train_params)
     strategies = StrategySettings(
         thesis_opi=OPIStrategySettings(int(thesis_opi_exploration), 0, config),
         iterated_opi=OPIStrategySettings(

@@ -226,5 +226,5 @@ def draw_axis_figure(spec: FigureSpec, run: AxisRun) -> Figure:
 
 
 def axis_figure_caption(spec: FigureSpec) -> str:
-    """What to look at in an axis's figure (shown under it in the book)."""
-    return CAPTIONS[spec.caption_key or spec.figure]
+    """The figure's label and what to look at in it (shown under it in the book)."""
+    return f"**Figure {spec.figure}.** {CAPTIONS[spec.caption_key or spec.figure]}"

@@ -53,3 +53,16 @@ def test_appendix_e_identity_is_consistent():
     assert e["horizon_value"] == pytest.approx(all_u.mean() / 0.1, rel=1e-12)
     assert e["S11"] == model.S[0, 0]
     assert e["predicted_S11"] == pytest.approx(e["horizon_value"] - e["mean_quadratic_terms"])
+
+
+def test_a_fit_does_not_depend_on_what_the_process_trained_before():
+    """The evaluation SDP is cached and warm-started within one training run only: the same
+    data give the same S whether or not another fit ran first in this process."""
+    from tests.learn.synthetic import random_set
+
+    data = random_set(np.random.default_rng(21), n_blocks=8)
+    other = random_set(np.random.default_rng(22), n_blocks=8)
+    cfg = OPIConfig(n_iterations=6)
+    first = train(data, cfg).S
+    train(other, cfg.replace(gamma=0.8))
+    np.testing.assert_array_equal(train(data, cfg).S, first)

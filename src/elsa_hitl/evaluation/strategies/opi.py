@@ -23,7 +23,7 @@ import pandas as pd
 from elsa_hitl.device import TABLE_5_2, TUNED_PARAMETERS, ParameterBounds
 from elsa_hitl.evaluation.strategies.base import FloatArray, MeasuredBlock, mid_box
 from elsa_hitl.learn.config import OPIConfig
-from elsa_hitl.learn.opi import OPIModel, SolverError, _evaluation_problem, train
+from elsa_hitl.learn.opi import OPIModel, SolverError, train
 from elsa_hitl.learn.transitions import STATE_COLUMNS, TransitionSet, build_transition_set
 from elsa_hitl.sim.protocol import ProtocolConfig, random_schedule
 
@@ -35,11 +35,7 @@ not thread-safe: threaded Dask workers (processes=False) take turns through this
 def train_locked(data: TransitionSet, config: OPIConfig) -> OPIModel:
     """`learn.opi.train`, one thread at a time within a process."""
     with TRAIN_LOCK:
-        # learn.opi reuses one cached cvxpy problem per shape, and a cached problem's solves
-        # depend on the solves before it (solver warm state): a fresh problem per training
-        # run makes a run's result independent of what this process trained before it.
-        _evaluation_problem.cache_clear()
-        return train(data, config)
+        return train(data, config)  # independent of earlier trainings (fresh problem per run)
 
 
 @dataclass(frozen=True)

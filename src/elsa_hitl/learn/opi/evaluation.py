@@ -221,6 +221,14 @@ class _EvaluationProblem:
     """The scaled linear term, shape (p,)."""
 
 
+def fresh_evaluation_problems() -> None:
+    """Forget the cached, warm-started evaluation problems, so that the next fit starts from a
+    newly canonicalised problem: a training run then gives the same result whatever the
+    process solved before it (the solver keeps warm state between solves of one problem).
+    `train` calls it at its start; within one run the cache still saves the canonicalisation."""
+    _evaluation_problem.cache_clear()
+
+
 @functools.lru_cache(maxsize=16)
 def _evaluation_problem(n: int, actions: tuple[int, int], sdp_eps: float) -> _EvaluationProblem:
     p = n * (n + 1) // 2

@@ -19,6 +19,7 @@ from numpy.typing import ArrayLike, NDArray
 from elsa_hitl.gait.features import FEATURES
 from elsa_hitl.learn.config import OPIConfig
 from elsa_hitl.learn.opi.costs import CostModel, cost_model, mean_pair_cost
+from elsa_hitl.learn.opi.evaluation import fresh_evaluation_problems
 from elsa_hitl.learn.opi.improvement import action_box, greedy_actions
 from elsa_hitl.learn.opi.loop import History, policy_iteration
 from elsa_hitl.learn.opi.quadratic import build_mu, q_value
@@ -123,7 +124,9 @@ def train(
     costs: CostModel | None = None,
 ) -> OPIModel:
     """Offline Policy Iteration (Section 6.4). Normalisers and costs default to ones fitted
-    on `data` (cross-validation passes the training folds' own)."""
+    on `data` (cross-validation passes the training folds' own). The result does not depend
+    on what the process trained before (`evaluation.fresh_evaluation_problems`)."""
+    fresh_evaluation_problems()
     norm = normalisers or fit_normalisers(data, config)
     cm = costs or cost_model(data, norm, config)
     history = policy_iteration(data, norm, cm, config)

@@ -1,0 +1,431 @@
+"""The steps of the ankle model, one per FSM phase and rocker (Eq. 3.1 per phase).
+
+`ankle_model.simulate_cycles` drives these functions. Each one advances the cycles of one
+phase by a step ``dt`` from the state at ``t_j`` (``th`` [deg], ``om`` [deg/s]) to
+``t_{j+1}``, element by element over cycles (arrays of shape (n,), or the cycles of one
+subset), with the damping implicit (semi-implicit Euler). The operations and their order are
+those of the original single loop, so the trajectories are bit-identical; in particular a
+step's caller keeps the result of every branch for every cycle and selects afterwards.
+
+Units: theta [deg], omega [deg/s], torque [N m] (plantarflexion positive), time [s].
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, fields
+from typing import TYPE_CHECKING
+
+import numpy as np
+from numpy.typing import NDArray
+
+from elsa_hitl.device import (
+    FSM_EARLY_STANCE,
+    FSM_PUSH_OFF,
+    FSM_ROLLOVER,
+    FSM_SWING,
+    Actuator,
+    FixedController,
+)
+from elsa_hitl.healthy import GRAVITY, StanceShapes
+
+if TYPE_CHECKING:
+    from elsa_hitl.sim.ankle_model import BodyModel, CycleInputs
+
+FloatArray = NDArray[np.float64]
+BoolArray = NDArray[np.bool_]
+
+RAD_PER_DEG = np.pi / 180.0
+
+
+def interp_steps(x: FloatArray, xp: FloatArray, fp: FloatArray) -> FloatArray:
+    """np.interp of a (steps, cycles) array, evaluated cycle by cycle: x then rises from one
+    element to the next, which numpy's interval search exploits; the values are the same."""
+    if x.ndim != 2:
+        return np.asarray(np.interp(x, xp, fp), dtype=float)
+    return np.asarray(np.interp(np.ascontiguousarray(x.T), xp, fp).T, dtype=float)
+
+
+def spring(theta: FloatArray, act: Actuator) -> FloatArray:
+    """Passive parallel spring, engaged in dorsiflexion past its rest angle:
+    ``tau_s = k_s max(theta - theta_s0, 0)`` [N m]."""
+    return act.spring_k * np.maximum(theta - act.spring_theta0, 0.0)
+
+
+# ---- body load: the state-independent drive of the stance steps ------------------------------
+
+
+def shank_progression(
+    u: FloatArray, shapes: StanceShapes, body: BodyModel, phi0: FloatArray, amp: FloatArray
+) -> FloatArray:
+    """Intended shank progression over the flat foot at stance fraction u [deg]:
+    ``phi(u) = phi0 + A (P(u) + e clip((u - u_peak) / (1 - u_peak), 0, 1))`` with P the
+    healthy progression shape, A the participant's amplitude and e the post-peak share."""
+    base = interp_steps(np.clip(u, 0.0, 1.0), shapes.u, shapes.progression)
+    extra = body.post_peak_progression * np.clip(
+        (u - shapes.u_peak) / (1.0 - shapes.u_peak), 0.0, 1.0
+    )
+    return phi0 + amp * (base + extra)
+
+
+def drive_terms(
+    t: FloatArray,
+    dt: float,
+    inputs: CycleInputs,
+    shapes: StanceShapes,
+    body: BodyModel,
+    t_stance: FloatArray,
+    phi0: FloatArray,
+    l_heel: FloatArray | float,
+    c: float,
+) -> dict[str, FloatArray]:
+    """The state-independent terms of the steps at times t (a column (steps, 1)) for every
+    cycle (rows: steps, columns: cycles), with the same operations in the same order as a
+    step would do them. With ``u = t_{j+1} / t_stance`` and the load share
+    ``w = g_load W(u)`` (healthy shape W):
+
+    * ``m_heel = -w m g l_heel clip(1 - u / u_cop, 0, 1)``, the heel-lever moment (FSM 1);
+    * ``m_fore = w m g l_fore``, the moment of the body weight at the forefoot (FSM 3);
+    * ``body_drive0 = k_b phi + b_b dphi/dt``, the shank progression's pull on the flat foot;
+    * ``m_pass = w m g x_cop`` with ``x_cop = -l_heel + (l_heel + l_fore) u``, the rolling
+      load a position-holding controller meets (missed heel strike), ``th_hold`` its angle;
+    * ``den_o``, the implicit denominator of the heel-off dynamics (load-scaled damping).
+    """
+    m = inputs.mass_kg
+    tn = t + dt
+    u = tn / t_stance[None, :]
+    uc = np.clip(u, 0.0, 1.0)
+    w = inputs.load_gain[None, :] * interp_steps(uc, shapes.u, shapes.load_share)
+    amp = inputs.progression_amp
+    phi = shank_progression(u, shapes, body, phi0, amp)
+    phidot = (phi - shank_progression(t / t_stance[None, :], shapes, body, phi0, amp)) / dt
+    lever = l_heel * np.clip(1.0 - u / shapes.u_cop_at_ankle, 0.0, 1.0)
+    x_cop = -l_heel + (l_heel + body.l_fore) * uc
+    m_pass = w * m[None, :] * GRAVITY * x_cop
+    return {
+        "phi": phi,
+        "body_drive0": body.body_stiffness * phi + body.body_damping * phidot,
+        "m_fore": w * m[None, :] * GRAVITY * body.l_fore,
+        "m_heel": -w * m[None, :] * GRAVITY * lever,
+        "den_o": 1.0
+        + c
+        * body.push_off_damping
+        * (
+            body.unloaded_damping_share + (1.0 - body.unloaded_damping_share) * np.clip(w, 0.0, 1.0)
+        ),
+        "m_pass": m_pass,
+        "th_hold": inputs.theta_hs[None, :] + m_pass / body.hold_stiffness,
+    }
+
+
+# ---- FSM 1: heel rocker ------------------------------------------------------------------------
+
+
+def heel_rocker(
+    th: FloatArray,
+    m_heel: FloatArray,
+    d_plant: FloatArray,
+    den_h: FloatArray,
+    phi: FloatArray,
+    foot_flat: BoolArray,
+    ctl: FixedController,
+    dt: float,
+) -> tuple[FloatArray, BoolArray, FloatArray]:
+    """Heel rocker (FSM 1): quasi-static Eq. 3.1 against the heel-lever moment,
+    ``k_plant (theta' - theta_eq) + d_plant (theta' - theta) / dt = m_heel``, so
+    ``theta' = (m_heel + k_plant theta_eq + d_plant theta / dt) / (k_plant + d_plant / dt)``
+    (``den_h``) and ``tau = k_plant (theta' - theta_eq) + d_plant (theta' - theta) / dt``.
+    The foot lands (foot flat) where theta' meets the shank progression phi.
+    Returns (theta', lands, tau)."""
+    kp, dp = ctl.k_plant, d_plant
+    th_h = (m_heel + kp * ctl.theta_eq + dp * th / dt) / den_h
+    lands = ~foot_flat & (th_h <= phi)
+    tau_heel = kp * (th_h - ctl.theta_eq) + dp * (th_h - th) / dt
+    return th_h, lands, tau_heel
+
+
+# ---- FSM 1 after foot flat, FSM 2: ankle rocker ---------------------------------------------
+
+
+def ankle_rocker(
+    th: FloatArray,
+    body_drive0: FloatArray,
+    rollover: BoolArray,
+    d_plant: FloatArray,
+    den_f_dors: float,
+    den_f_plant: FloatArray,
+    ctl: FixedController,
+    body: BodyModel,
+    dt: float,
+) -> tuple[FloatArray, FloatArray, FloatArray]:
+    """Foot flat before the trigger (FSM 1 after foot flat, FSM 2 rollover): the compliant
+    body coupling ``k_b (phi - theta') + b_b (dphi - (theta' - theta) / dt)`` balances Eq. 3.1
+    with the plantar gains (FSM 1) or the dorsi gains (FSM 2):
+    ``theta' = (body_drive + k theta_eq + d theta / dt) / (k_b + b_b / dt + k + d / dt)``,
+    ``body_drive = k_b phi + b_b dphi + b_b theta / dt``,
+    ``tau = k (theta' - theta_eq) + d (theta' - theta) / dt``.
+    Returns (theta', tau, body_drive); push-off reuses body_drive."""
+    kp, dp = ctl.k_plant, d_plant
+    k_i = np.where(rollover, ctl.k_dors, kp)
+    d_i = np.where(rollover, ctl.d_dors, dp)
+    body_drive = body_drive0 + body.body_damping * th / dt
+    den_f = np.where(rollover, den_f_dors, den_f_plant)
+    th_f = (body_drive + k_i * ctl.theta_eq + d_i * th / dt) / den_f
+    tau_f = k_i * (th_f - ctl.theta_eq) + d_i * (th_f - th) / dt
+    return th_f, tau_f, body_drive
+
+
+# ---- FSM 3: push-off, forefoot rocker -------------------------------------------------------
+
+
+def push_off_motor(
+    tn: float,
+    t_trig: FloatArray,
+    motor0: FloatArray,
+    tau_lim: FloatArray,
+    om: FloatArray,
+    at_target: BoolArray,
+    ctl: FixedController,
+    act: Actuator,
+) -> FloatArray:
+    """Motor torque in push-off: a time-based ramp from its value at the trigger ``m0`` to
+    ``tau_lim`` over the rise time, ``cmd = min(m0 + (tau_lim - m0) clip((t' - t_trig) /
+    t_rise, 0, 1), tau_lim)``, capped by the linear torque-speed curve
+    ``avail = tau_stall clip(1 - max(-omega, 0) / omega_0, 0, 1)``; zero once the foot has
+    reached the target angle."""
+    ramp = np.clip((tn - t_trig) / ctl.rise_time_s, 0.0, 1.0)
+    motor_cmd = np.minimum(motor0 + (tau_lim - motor0) * ramp, tau_lim)
+    pf_vel = np.maximum(-om, 0.0)
+    avail = act.stall_torque * np.clip(1.0 - pf_vel / act.no_load_velocity, 0.0, 1.0)
+    return np.where(at_target, 0.0, np.minimum(motor_cmd, avail))
+
+
+def push_off_flat(
+    body_drive: FloatArray, motor: FloatArray, act: Actuator, body: BodyModel, dt: float
+) -> tuple[FloatArray, FloatArray]:
+    """Push-off with the heel still down: the body coupling balances spring plus motor,
+    ``theta' = (body_drive - motor + k_s theta_s0) / (k_b + b_b / dt + k_s)`` (spring engaged;
+    ``(body_drive - motor) / (k_b + b_b / dt)`` below its rest angle),
+    ``tau = tau_s(theta') + motor``. Returns (theta', tau)."""
+    kb, bb = body.body_stiffness, body.body_damping
+    ks = act.spring_k
+    th_p = (body_drive - motor + ks * act.spring_theta0) / (kb + bb / dt + ks)
+    th_p = np.where(th_p < act.spring_theta0, (body_drive - motor) / (kb + bb / dt), th_p)
+    tau_p = spring(th_p, act) + motor
+    return th_p, tau_p
+
+
+def forefoot_rocker(
+    th: FloatArray,
+    om: FloatArray,
+    m_fore: FloatArray,
+    motor: FloatArray,
+    lifts: BoolArray,
+    free: BoolArray,
+    at_target: BoolArray,
+    den_o: FloatArray,
+    c: float,
+    ctl: FixedController,
+    act: Actuator,
+    dt: float,
+) -> tuple[FloatArray, FloatArray, FloatArray, BoolArray]:
+    """Forefoot rocker (heel off): the foot plantarflexes under the torque difference against
+    the vaulted body's inertia I and the load-scaled damping b(w),
+    ``omega' = (omega + c (m_fore - tau_s(theta) - motor)) / (1 + c b(w))`` with
+    ``c = dt (180 / pi) / I`` (``den_o`` = 1 + c b(w)), limited to ``-omega_max``, and
+    ``theta' = theta + omega' dt``; a foot that reaches ``theta_tar`` stops there, bearing at
+    most m_fore. At heel lift the dorsiflexion velocity is dropped. Returns (theta', omega',
+    tau, reach)."""
+    drive = m_fore - spring(th, act) - motor
+    om_start = np.where(lifts, np.minimum(om, 0.0), om)
+    om_o = (om_start + c * drive) / den_o
+    om_o = np.maximum(om_o, -act.max_velocity)
+    th_o = th + om_o * dt
+    reach = free & (at_target | (th_o <= ctl.theta_tar))
+    th_o = np.where(reach, ctl.theta_tar, th_o)
+    om_o = np.where(reach, 0.0, om_o)
+    tau_so = spring(th_o, act) + motor
+    tau_o = np.where(reach, np.minimum(m_fore, tau_so), tau_so)
+    return th_o, om_o, tau_o, reach
+
+
+@dataclass(frozen=True)
+class PushOffCycles:
+    """The per-cycle inputs of a push-off step (arrays of shape (n,) or of one subset)."""
+
+    th: FloatArray
+    """Ankle angle at t_j [deg]."""
+    om: FloatArray
+    """Ankle velocity at t_j [deg/s]."""
+    m_fore: FloatArray
+    """Body-weight moment at the forefoot [N m]."""
+    body_drive: FloatArray
+    """Body coupling drive of the flat foot (`ankle_rocker`) [N m]."""
+    den_o: FloatArray
+    """Implicit denominator of the heel-off dynamics [-]."""
+    motor0: FloatArray
+    """Motor torque at the trigger [N m]."""
+    tau_lim: FloatArray
+    """Motor torque limit [N m]."""
+    t_trig: FloatArray
+    """Trigger time [s]."""
+    flat: BoolArray
+    """Foot flat after this step's heel rocker."""
+    heel_off: BoolArray
+    """Heel lifted before this step."""
+    at_target: BoolArray
+    """Target angle reached before this step."""
+    th_heel: FloatArray
+    """The heel rocker's theta' (taken where the foot is not yet flat) [deg]."""
+    tau_heel: FloatArray
+    """The heel rocker's torque [N m]."""
+
+    def take(self, idx: NDArray[np.intp]) -> PushOffCycles:
+        """The cycles idx of every field."""
+        return type(self)(**{f.name: getattr(self, f.name)[idx] for f in fields(self)})
+
+
+def push_off(
+    tn: float,
+    cyc: PushOffCycles,
+    c: float,
+    ctl: FixedController,
+    act: Actuator,
+    body: BodyModel,
+    dt: float,
+) -> tuple[FloatArray, FloatArray, FloatArray, BoolArray, BoolArray, BoolArray]:
+    """Push-off (FSM 3) of the cycles given: motor torque (`push_off_motor`), heel down
+    (`push_off_flat`) or heel off (`forefoot_rocker`). The heel lifts when spring plus motor
+    exceed the body weight's forefoot moment, ``tau_p > m_fore``, and relands when the foot
+    dorsiflexes again with ``tau_p < m_fore``. Returns (theta', tau, omega', lifts, reach,
+    free), free = heel off after the step."""
+    th, om, m_fore, flat = cyc.th, cyc.om, cyc.m_fore, cyc.flat
+    motor = push_off_motor(tn, cyc.t_trig, cyc.motor0, cyc.tau_lim, om, cyc.at_target, ctl, act)
+    th_p, tau_p = push_off_flat(cyc.body_drive, motor, act, body, dt)
+    lifts = flat & ~cyc.heel_off & (tau_p > m_fore)
+    free = cyc.heel_off | lifts
+    th_o, om_o, tau_o, reach = forefoot_rocker(
+        th, om, m_fore, motor, lifts, free, cyc.at_target, cyc.den_o, c, ctl, act, dt
+    )
+    relands = free & ~reach & (om_o > 0.0) & (tau_p < m_fore)
+    free = free & ~relands
+    th_new = np.where(free, th_o, np.where(flat, th_p, cyc.th_heel))
+    tau_new = np.where(free, tau_o, np.where(flat, tau_p, cyc.tau_heel))
+    om_new = np.where(free, om_o, (th_new - th) / dt)
+    return th_new, tau_new, om_new, lifts, reach, free
+
+
+# ---- missed heel strike and the FSM state ---------------------------------------------------
+
+
+def missed_heel_strike(
+    hold: BoolArray,
+    th_hold: FloatArray,
+    m_pass: FloatArray,
+    th: FloatArray,
+    new_th: FloatArray,
+    new_om: FloatArray,
+    new_tau: FloatArray,
+    dt: float,
+) -> tuple[FloatArray, FloatArray, FloatArray]:
+    """Missed heel strike: the swing controller holds position against the rolling load,
+    ``theta' = theta_hs + m_pass / k_hold``, ``tau = m_pass``; other cycles keep their step."""
+    new_th = np.where(hold, th_hold, new_th)
+    new_om = np.where(hold, (th_hold - th) / dt, new_om)
+    new_tau = np.where(hold, m_pass, new_tau)
+    return new_th, new_om, new_tau
+
+
+def fsm_state(triggered: BoolArray, rollover: BoolArray, hold: BoolArray) -> NDArray[np.int64]:
+    """The FSM state of a stance sample: 3 after the trigger, 2 in rollover, else 1; 0 (swing
+    mode) where the heel strike was missed."""
+    state = np.where(triggered, FSM_PUSH_OFF, np.where(rollover, FSM_ROLLOVER, FSM_EARLY_STANCE))
+    return np.asarray(np.where(hold, FSM_SWING, state))
+
+
+# ---- FSM 0: swing and the events of the whole trajectory ---------------------------------
+
+
+def swing(
+    theta: FloatArray,
+    omega: FloatArray,
+    tau: FloatArray,
+    fsm: NDArray[np.int8],
+    t_grid: FloatArray,
+    t_stance: FloatArray,
+    th_to: FloatArray,
+    om_to: FloatArray,
+    inputs: CycleInputs,
+    ctl: FixedController,
+    body: BodyModel,
+    dt: float,
+) -> None:
+    """Swing (FSM 0), written into the (n, n_steps) arrays in place: a quintic return to the
+    next heel-strike angle that starts with the toe-off velocity (no velocity jump) and ends
+    at rest, ``p(s) = p0 + V s + c3 s^3 + c4 s^4 + c5 s^5`` with ``s = (t - t_to) / t_move``,
+    ``D = theta_hs' - theta_to``, ``V = omega_to t_move``, ``c3 = 10 D - 6 V``,
+    ``c4 = -15 D + 8 V``, ``c5 = 6 D - 3 V``; torque ``-(I_foot a + b_sw omega)`` plus the
+    stance torque at toe-off released as ``exp(-(t - t_to) / t_release)``. Evaluated on the
+    swing samples only, element by element as on the whole grid."""
+    n, n_steps = theta.shape
+    t_sw = inputs.stride_s - t_stance
+    t_move = ctl.swing_return_fraction * t_sw
+    sw = t_grid[None, :] >= t_stance[:, None]
+    rows, cols = np.nonzero(sw)
+    tm = t_move[rows]
+    s = np.clip((t_grid[cols] - t_stance[rows]) / tm, 0.0, 1.0)
+    big_d = inputs.theta_hs_next - th_to
+    big_v = om_to * t_move
+    c3, c4, c5 = 10 * big_d - 6 * big_v, -15 * big_d + 8 * big_v, 6 * big_d - 3 * big_v
+    big_v, c3, c4, c5 = big_v[rows], c3[rows], c4[rows], c5[rows]
+    pos = big_v * s + c3 * s**3 + c4 * s**4 + c5 * s**5
+    vel = (big_v + 3 * c3 * s**2 + 4 * c4 * s**3 + 5 * c5 * s**4) / tm
+    acc = (6 * c3 * s + 12 * c4 * s**2 + 20 * c5 * s**3) / tm**2
+    moving = s < 1.0
+    vel = np.where(moving, vel, 0.0)
+    acc = np.where(moving, acc, 0.0)
+    theta[sw] = th_to[rows] + pos
+    omega[sw] = vel
+    tau_sw = -(body.foot_inertia * RAD_PER_DEG * acc + body.swing_damping * vel)
+    # the low-level current loop ramps the stance torque down after toe-off
+    tau_to = tau[np.arange(n), np.clip(np.rint(t_stance / dt).astype(int) - 1, 0, n_steps - 1)]
+    since_to = np.maximum(t_grid[cols] - t_stance[rows], 0.0)
+    tau_sw = tau_sw + tau_to[rows] * np.exp(-since_to / ctl.torque_release_s)
+    tau[sw] = tau_sw
+    fsm[sw] = FSM_SWING
+
+
+def max_plantarflexion_time(
+    theta: FloatArray, t_grid: FloatArray, t_trig: FloatArray, t_stance: FloatArray
+) -> FloatArray:
+    """Maximal plantarflexion after heel strike: the time of the minimum angle before the
+    trigger (or 40 % of stance without one) [s]."""
+    limit = np.where(np.isnan(t_trig), 0.4 * t_stance, t_trig)
+    early_win = t_grid[None, :] <= limit[:, None]
+    return np.asarray(t_grid[np.argmin(np.where(early_win, theta, np.inf), axis=1)])
+
+
+def push_off_end(
+    omega: FloatArray,
+    tau: FloatArray,
+    t_grid: FloatArray,
+    t_trig: FloatArray,
+    t_stance: FloatArray,
+    ctl: FixedController,
+    dt: float,
+) -> FloatArray:
+    """End of push-off generation on the whole trajectory (the torque release after toe-off
+    included): the first sample after the push-off power peak, ``P = -tau omega``, with
+    ``P <= 0``, within stance plus six release times (swing dorsiflexion by the motor is not
+    push-off); NaN without a trigger [s]."""
+    n_steps = tau.shape[1]
+    power_all = -tau * omega
+    after_trig = t_grid[None, :] >= np.nan_to_num(t_trig, nan=np.inf)[:, None]
+    j_peak = np.argmax(np.where(after_trig, power_all, -np.inf), axis=1)
+    past_peak = np.arange(n_steps)[None, :] > j_peak[:, None]
+    near_stance = t_grid[None, :] <= (t_stance + 6 * ctl.torque_release_s)[:, None]
+    ended = past_peak & near_stance & (power_all <= 0.0)
+    j_last = np.minimum(
+        np.rint((t_stance + 6 * ctl.torque_release_s) / dt).astype(int), n_steps - 1
+    )
+    j_end = np.where(ended.any(axis=1), np.argmax(ended, axis=1), j_last)
+    return np.asarray(np.where(np.isnan(t_trig), np.nan, t_grid[j_end]))

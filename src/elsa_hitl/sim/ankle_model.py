@@ -24,10 +24,11 @@ Sign conventions: theta dorsiflexion positive [deg]; tau plantarflexion moment p
 [N m]; mechanical power ``P = -tau * dtheta`` (positive when a plantarflexor moment
 plantarflexes the ankle, the push-off generation).
 
-This module holds the model's data (body constants, per-cycle drive, trajectories) and the
-integration driver `simulate_cycles`; the step of each phase, with its equation, is in
-`ankle_phases`. All functions are vectorised over cycles: inputs of shape (n_cycles,),
-outputs of shape (n_cycles, n_steps) on a fixed local time grid starting at heel strike.
+This module holds the model's data (body constants, per-cycle drive, trajectories) and
+`simulate_cycles`; the stance integration loop is in `ankle_stance` and the step of each
+phase, with its equation, in `ankle_phases`. All functions are vectorised over cycles:
+inputs of shape (n_cycles,), outputs of shape (n_cycles, n_steps) on a fixed local time grid
+starting at heel strike.
 """
 
 from __future__ import annotations
@@ -40,6 +41,7 @@ from numpy.typing import NDArray
 from elsa_hitl.device import Actuator, FixedController
 from elsa_hitl.healthy import StanceShapes
 from elsa_hitl.sim import ankle_phases as ph
+from elsa_hitl.sim import ankle_stance
 
 FloatArray = NDArray[np.float64]
 
@@ -147,246 +149,6 @@ class CycleTrajectories:
     """Toe-off, end of stance [s]."""
 
 
-@dataclass
-class _StanceState:
-    """The integration state of every cycle at the current sample (arrays of shape (n,))."""
-
-    th: FloatArray
-    """Ankle angle [deg]."""
-    om: FloatArray
-    """Ankle velocity [deg/s]."""
-    foot_flat: NDArray[np.bool_]
-    """The forefoot has landed (end of the heel rocker)."""
-    rollover: NDArray[np.bool_]
-    """FSM 2 entered (dorsiflexion over the flat foot)."""
-    triggered: NDArray[np.bool_]
-    """FSM 3 entered (theta reached theta_trig)."""
-    heel_off: NDArray[np.bool_]
-    """The heel is lifted (forefoot rocker)."""
-    at_target: NDArray[np.bool_]
-    """The foot reached the push-off target angle."""
-    t_trig: FloatArray
-    """Trigger time [s], NaN before."""
-    t_heel: FloatArray
-    """Heel-off time [s], NaN before."""
-    motor0: FloatArray
-    """Motor torque at the trigger, start of the push-off ramp [N m]."""
-
-    @classmethod
-    def at_heel_strike(cls, theta_hs: FloatArray) -> _StanceState:
-        n = theta_hs.shape[0]
-        return cls(
-            th=theta_hs.astype(float).copy(),
-            om=np.zeros(n),
-            foot_flat=np.zeros(n, bool),
-            rollover=np.zeros(n, bool),
-            triggered=np.zeros(n, bool),
-            heel_off=np.zeros(n, bool),
-            at_target=np.zeros(n, bool),
-            t_trig=np.full(n, np.nan),
-            t_heel=np.full(n, np.nan),
-            motor0=np.zeros(n),
-        )
-
-
-@dataclass(frozen=True)
-class _StanceSetup:
-    """Per-cycle constants of the stance steps (same operations, same order as before)."""
-
-    inputs: CycleInputs
-    ctl: FixedController
-    act: Actuator
-    body: BodyModel
-    dt: float
-    t_stance: FloatArray
-    den_h: FloatArray
-    """Implicit denominator of the heel rocker, k_plant + d_plant / dt."""
-    den_f_dors: float
-    """Implicit denominator of rollover, k_b + b_b / dt + k_dors + d_dors / dt."""
-    den_f_plant: FloatArray
-    """Implicit denominator of FSM 1 on the flat foot, k_b + b_b / dt + k_plant + d_plant / dt."""
-    c: float
-    """dt (180 / pi) / I of the heel-off dynamics."""
-
-
-@dataclass
-class _Tiles:
-    """Stance samples in time-major tiles of `chunk` steps (a contiguous row per step), written
-    to the cycle-major arrays tile by tile; the torque tile has one more row, since a step
-    writes the torque of the next sample."""
-
-    theta: FloatArray
-    omega: FloatArray
-    tau: FloatArray
-    fsm: NDArray[np.int8]
-    chunk: int
-
-    def __post_init__(self) -> None:
-        n = self.theta.shape[0]
-        self.th = np.zeros((self.chunk, n))
-        self.om = np.zeros((self.chunk, n))
-        self.state = np.zeros((self.chunk, n), dtype=np.int8)
-        self.torque = np.zeros((self.chunk + 1, n))
-
-    def flush(self, j0: int, rows: int, tau_rows: int) -> None:
-        self.theta[:, j0 : j0 + rows] = self.th[:rows].T
-        self.omega[:, j0 : j0 + rows] = self.om[:rows].T
-        self.fsm[:, j0 : j0 + rows] = self.state[:rows].T
-        self.tau[:, j0 : j0 + tau_rows] = self.torque[:tau_rows].T
-
-    def next_tile(self, j: int) -> None:
-        """Write the full tile that ends before step j and start the next one."""
-        self.flush(j - self.chunk, self.chunk, self.chunk)
-        self.torque[0] = self.torque[self.chunk]
-        for tile in (self.th, self.om, self.state, self.torque[1:]):
-            tile.fill(0)
-
-
-def _stance_step(
-    j: int,
-    t: float,
-    st: _StanceState,
-    su: _StanceSetup,
-    terms: dict[str, FloatArray],
-    r: int,
-    tiles: _Tiles,
-) -> None:
-    """One stance step of every cycle, sample j (time t) to j + 1: the phase steps of
-    `ankle_phases`, the selection of each cycle's phase, the missed heel strike override, the
-    stored samples and the FSM transitions. Branches no stored cycle is in are skipped (their
-    values would be discarded: exact)."""
-    inputs, ctl, act, dt = su.inputs, su.ctl, su.act, su.dt
-    th, om = st.th, st.om
-    hold = inputs.missed_hs
-    write = t < su.t_stance
-    np.copyto(tiles.th[r], th, where=write)
-    np.copyto(tiles.om[r], om, where=write)
-    tn = t + dt
-    phi = terms["phi"][r]
-    n = th.shape[0]
-
-    # cycles whose step is stored and not overridden by a missed heel strike
-    live = write & ~hold
-    heel_rocker = bool((live & ~st.foot_flat).any())
-    if heel_rocker:
-        th_h, lands, tau_heel = ph.heel_rocker(
-            th, terms["m_heel"][r], inputs.d_plant, su.den_h, phi, st.foot_flat, ctl, dt
-        )
-    else:
-        th_h, lands, tau_heel = th, np.zeros(n, bool), th
-    flat = st.foot_flat | lands
-    th_f, tau_f, body_drive = ph.ankle_rocker(
-        th,
-        terms["body_drive0"][r],
-        st.rollover,
-        inputs.d_plant,
-        su.den_f_dors,
-        su.den_f_plant,
-        ctl,
-        su.body,
-        dt,
-    )
-    # the values every cycle outside push-off takes (what the selections below give them)
-    lifts = np.zeros(n, bool)
-    reach = np.zeros(n, bool)
-    free = np.zeros(n, bool)
-    new_th = np.where(flat, th_f, th_h)
-    new_tau = np.where(flat, tau_f, tau_heel)
-    new_om = (new_th - th) / dt
-    po = np.flatnonzero(live & st.triggered)
-    if po.size:
-        # push-off on its live cycles only: element by element the same operations as on all
-        # cycles (the others' results would be discarded), scattered back
-        cycles = ph.PushOffCycles(
-            th, om, terms["m_fore"][r], body_drive, terms["den_o"][r], st.motor0,
-            inputs.tau_lim, st.t_trig, flat, st.heel_off, st.at_target, th_h, tau_heel,
-        )  # fmt: skip
-        new_th[po], new_tau[po], new_om[po], lifts[po], reach[po], free[po] = ph.push_off(
-            tn, cycles.take(po), su.c, ctl, act, su.body, dt
-        )
-    new_th, new_om, new_tau = ph.missed_heel_strike(
-        hold, terms["th_hold"][r], terms["m_pass"][r], th, new_th, new_om, new_tau, dt
-    )
-    state = ph.fsm_state(st.triggered, st.rollover, hold)
-    np.copyto(tiles.state[r], state, where=write, casting="unsafe")
-    if j == 0:
-        tiles.torque[0, :] = np.where(hold, 0.0, ctl.k_plant * (th - ctl.theta_eq))
-    nxt = write & (tn < su.t_stance)
-    # the next sample's torque (n_stance_max < n_steps, so j + 1 is always a sample)
-    np.copyto(tiles.torque[r + 1], new_tau, where=nxt)
-
-    _advance(
-        st, write & ~hold, write, tn, new_th, new_om, th_f, tau_f, lands, lifts, reach, free, su
-    )
-
-
-def _advance(
-    st: _StanceState,
-    upd: NDArray[np.bool_],
-    write: NDArray[np.bool_],
-    tn: float,
-    new_th: FloatArray,
-    new_om: FloatArray,
-    th_f: FloatArray,
-    tau_f: FloatArray,
-    lands: NDArray[np.bool_],
-    lifts: NDArray[np.bool_],
-    reach: NDArray[np.bool_],
-    free: NDArray[np.bool_],
-    su: _StanceSetup,
-) -> None:
-    """The FSM transitions of a step, applied to the cycles still in stance (upd; missed heel
-    strikes excluded): foot flat when the forefoot lands; FSM 2 once the flat foot dorsiflexes
-    faster than the rollover onset velocity; FSM 3 when theta reaches theta_trig (the motor
-    ramp starts from the controller's active torque then, ``max(tau - tau_s, 0)``); heel off
-    and target reached as the push-off step found. The stored cycles (write) take the step."""
-    st.foot_flat |= upd & lands
-    st.rollover |= upd & st.foot_flat & (new_om > su.body.rollover_onset_velocity)
-    fire = upd & st.rollover & ~st.triggered & (new_th >= su.inputs.theta_trig)
-    st.motor0 = np.where(fire, np.clip(tau_f - ph.spring(th_f, su.act), 0.0, None), st.motor0)
-    st.t_trig = np.where(fire, tn, st.t_trig)
-    st.triggered |= fire
-    st.t_heel = np.where(upd & lifts & np.isnan(st.t_heel), tn, st.t_heel)
-    st.heel_off = np.where(upd, free, st.heel_off)
-    st.at_target |= upd & reach
-    st.th = np.where(write, new_th, st.th)
-    st.om = np.where(write, new_om, st.om)
-
-
-def _integrate_stance(
-    su: _StanceSetup,
-    shapes: StanceShapes,
-    t_grid: FloatArray,
-    tiles: _Tiles,
-) -> _StanceState:
-    """The chunked integration driver of stance: semi-implicit Euler from heel strike to
-    toe-off for every cycle; the state-independent drive terms are computed `chunk` steps at
-    a time and the samples are written tile by tile. Sample j is the state at t_j; each step
-    solves the state at t_{j+1} implicitly."""
-    inputs, body, dt = su.inputs, su.body, su.dt
-    n_stance_max = int(np.ceil(su.t_stance.max() / dt)) + 1
-    l_heel = body.l_heel if inputs.l_heel is None else inputs.l_heel
-    l_heel_c = l_heel if np.ndim(l_heel) == 0 else np.asarray(l_heel)[None, :]
-    phi0 = inputs.theta_hs - inputs.contact_angle
-    st = _StanceState.at_heel_strike(inputs.theta_hs)
-    chunk = tiles.chunk
-    terms: dict[str, FloatArray] = {}
-    for j in range(n_stance_max):
-        if j % chunk == 0:
-            t_rows = t_grid[j : min(j + chunk, n_stance_max)][:, None]
-            terms = ph.drive_terms(
-                t_rows, dt, inputs, shapes, body, su.t_stance, phi0, l_heel_c, su.c
-            )
-            if j > 0:
-                tiles.next_tile(j)
-        _stance_step(j, t_grid[j], st, su, terms, j % chunk, tiles)
-    j_last_tile = (n_stance_max - 1) // chunk * chunk
-    rows_left = n_stance_max - j_last_tile
-    n_steps = tiles.theta.shape[1]
-    tiles.flush(j_last_tile, rows_left, min(rows_left + 1, n_steps - j_last_tile))
-    return st
-
-
 def simulate_cycles(
     inputs: CycleInputs,
     shapes: StanceShapes,
@@ -397,9 +159,10 @@ def simulate_cycles(
 ) -> CycleTrajectories:
     """Integrate every cycle from heel strike to the next heel strike.
 
-    Stance uses semi-implicit Euler (damping implicit) at step ``dt`` [s] (`_integrate_stance`,
-    the phase steps in `ankle_phases`); swing is a minimum-jerk position trajectory
-    (`ankle_phases.swing`). Returns noise-free trajectories and true events.
+    Stance uses semi-implicit Euler (damping implicit) at step ``dt`` [s]
+    (`ankle_stance.integrate_stance`, the phase steps in `ankle_phases`); swing is a
+    minimum-jerk position trajectory (`ankle_phases.swing`). Returns noise-free trajectories
+    and true events.
     """
     n = inputs.stride_s.shape[0]
     n_steps = int(np.ceil(inputs.stride_s.max() / dt)) + 2
@@ -408,7 +171,7 @@ def simulate_cycles(
     ctl, bod = controller, body
     kb, bb = bod.body_stiffness, bod.body_damping
     k_conv = 1.0 / RAD_PER_DEG  # from rad to deg in the heel-off dynamics
-    su = _StanceSetup(
+    su = ankle_stance.StanceSetup(
         inputs=inputs,
         ctl=ctl,
         act=actuator,
@@ -424,7 +187,9 @@ def simulate_cycles(
     omega = np.zeros((n, n_steps))
     tau = np.zeros((n, n_steps))
     fsm = np.zeros((n, n_steps), dtype=np.int8)
-    st = _integrate_stance(su, shapes, t_grid, _Tiles(theta, omega, tau, fsm, chunk=64))
+    st = ankle_stance.integrate_stance(
+        su, shapes, t_grid, ankle_stance.Tiles(theta, omega, tau, fsm, chunk=64)
+    )
     t_mpa = ph.max_plantarflexion_time(theta, t_grid, st.t_trig, t_stance)
     ph.swing(theta, omega, tau, fsm, t_grid, t_stance, st.th, st.om, inputs, ctl, bod, dt)
     t_po_end = ph.push_off_end(omega, tau, t_grid, st.t_trig, t_stance, ctl, dt)

@@ -1,11 +1,12 @@
 """The steps of the ankle model, one per FSM phase and rocker (Eq. 3.1 per phase).
 
-`ankle_model.simulate_cycles` drives these functions. Each one advances the cycles of one
-phase by a step ``dt`` from the state at ``t_j`` (``th`` [deg], ``om`` [deg/s]) to
-``t_{j+1}``, element by element over cycles (arrays of shape (n,), or the cycles of one
-subset), with the damping implicit (semi-implicit Euler). The operations and their order are
-those of the original single loop, so the trajectories are bit-identical; in particular a
-step's caller keeps the result of every branch for every cycle and selects afterwards.
+`ankle_model.simulate_cycles` drives these functions (the stance loop is in `ankle_stance`).
+Each stance step advances the cycles of one phase by a step ``dt`` from the state at ``t_j``
+(``th`` [deg], ``om`` [deg/s]) to ``t_{j+1}``, element by element over cycles (arrays of
+shape (n,), or the cycles of one subset), with the damping implicit (semi-implicit Euler).
+The operations and their order are those of the original single loop, so the trajectories
+are bit-identical; in particular a step's caller keeps the result of every branch for every
+cycle and selects afterwards.
 
 Units: theta [deg], omega [deg/s], torque [N m] (plantarflexion positive), time [s].
 """
@@ -26,7 +27,6 @@ from elsa_hitl.device import (
     Actuator,
     FixedController,
 )
-from elsa_hitl.healthy import GRAVITY, StanceShapes
 
 if TYPE_CHECKING:
     from elsa_hitl.sim.ankle_model import BodyModel, CycleInputs
@@ -49,72 +49,6 @@ def spring(theta: FloatArray, act: Actuator) -> FloatArray:
     """Passive parallel spring, engaged in dorsiflexion past its rest angle:
     ``tau_s = k_s max(theta - theta_s0, 0)`` [N m]."""
     return act.spring_k * np.maximum(theta - act.spring_theta0, 0.0)
-
-
-# ---- body load: the state-independent drive of the stance steps ------------------------------
-
-
-def shank_progression(
-    u: FloatArray, shapes: StanceShapes, body: BodyModel, phi0: FloatArray, amp: FloatArray
-) -> FloatArray:
-    """Intended shank progression over the flat foot at stance fraction u [deg]:
-    ``phi(u) = phi0 + A (P(u) + e clip((u - u_peak) / (1 - u_peak), 0, 1))`` with P the
-    healthy progression shape, A the participant's amplitude and e the post-peak share."""
-    base = interp_steps(np.clip(u, 0.0, 1.0), shapes.u, shapes.progression)
-    extra = body.post_peak_progression * np.clip(
-        (u - shapes.u_peak) / (1.0 - shapes.u_peak), 0.0, 1.0
-    )
-    return phi0 + amp * (base + extra)
-
-
-def drive_terms(
-    t: FloatArray,
-    dt: float,
-    inputs: CycleInputs,
-    shapes: StanceShapes,
-    body: BodyModel,
-    t_stance: FloatArray,
-    phi0: FloatArray,
-    l_heel: FloatArray | float,
-    c: float,
-) -> dict[str, FloatArray]:
-    """The state-independent terms of the steps at times t (a column (steps, 1)) for every
-    cycle (rows: steps, columns: cycles), with the same operations in the same order as a
-    step would do them. With ``u = t_{j+1} / t_stance`` and the load share
-    ``w = g_load W(u)`` (healthy shape W):
-
-    * ``m_heel = -w m g l_heel clip(1 - u / u_cop, 0, 1)``, the heel-lever moment (FSM 1);
-    * ``m_fore = w m g l_fore``, the moment of the body weight at the forefoot (FSM 3);
-    * ``body_drive0 = k_b phi + b_b dphi/dt``, the shank progression's pull on the flat foot;
-    * ``m_pass = w m g x_cop`` with ``x_cop = -l_heel + (l_heel + l_fore) u``, the rolling
-      load a position-holding controller meets (missed heel strike), ``th_hold`` its angle;
-    * ``den_o``, the implicit denominator of the heel-off dynamics (load-scaled damping).
-    """
-    m = inputs.mass_kg
-    tn = t + dt
-    u = tn / t_stance[None, :]
-    uc = np.clip(u, 0.0, 1.0)
-    w = inputs.load_gain[None, :] * interp_steps(uc, shapes.u, shapes.load_share)
-    amp = inputs.progression_amp
-    phi = shank_progression(u, shapes, body, phi0, amp)
-    phidot = (phi - shank_progression(t / t_stance[None, :], shapes, body, phi0, amp)) / dt
-    lever = l_heel * np.clip(1.0 - u / shapes.u_cop_at_ankle, 0.0, 1.0)
-    x_cop = -l_heel + (l_heel + body.l_fore) * uc
-    m_pass = w * m[None, :] * GRAVITY * x_cop
-    return {
-        "phi": phi,
-        "body_drive0": body.body_stiffness * phi + body.body_damping * phidot,
-        "m_fore": w * m[None, :] * GRAVITY * body.l_fore,
-        "m_heel": -w * m[None, :] * GRAVITY * lever,
-        "den_o": 1.0
-        + c
-        * body.push_off_damping
-        * (
-            body.unloaded_damping_share + (1.0 - body.unloaded_damping_share) * np.clip(w, 0.0, 1.0)
-        ),
-        "m_pass": m_pass,
-        "th_hold": inputs.theta_hs[None, :] + m_pass / body.hold_stiffness,
-    }
 
 
 # ---- FSM 1: heel rocker ------------------------------------------------------------------------

@@ -22,7 +22,12 @@ stages:
     - src/elsa_hitl/resources/ankle_torque_quesada2016_falisse.csv
     - src/elsa_hitl/resources/healthy_ankle_moreira2021_P1_1kmh.csv
     - src/elsa_hitl/sim/ankle_model.py
+    - src/elsa_hitl/sim/ankle_phases.py
+    - src/elsa_hitl/sim/ankle_stance.py
+    - src/elsa_hitl/sim/block.py
     - src/elsa_hitl/sim/checks.py
+    - src/elsa_hitl/sim/config.py
+    - src/elsa_hitl/sim/cycles.py
     - src/elsa_hitl/sim/participant.py
     - src/elsa_hitl/sim/protocol.py
     - src/elsa_hitl/sim/ratings.py

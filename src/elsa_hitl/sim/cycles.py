@@ -1,0 +1,295 @@
+"""Cycles of a virtual participant: their drive, their batched integration, their truth.
+
+`_cycle_inputs` draws the per-cycle drive of the ankle model (stride-to-stride variability as
+AR(1) across cycles, fatigue drift over the session, the adaptation transient after a
+parameter change); `_integrate` runs `ankle_model.simulate_cycles` for many cycle sets in one
+vectorised call, exactly as one call each; `_cycle_truth` gives the felt / true per-cycle
+quantities of the noise-free trajectories. The nominal cycle (the participant's unperturbed
+gait) and its truth, `nominal_cycle_truth`, serve the truth oracle and the rating carry-over.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+from typing import Any
+
+import numpy as np
+from numpy.typing import ArrayLike, NDArray
+
+from elsa_hitl.healthy import StanceShapes, bundled_healthy_curves, stance_shapes
+from elsa_hitl.sim.ankle_model import CycleInputs, CycleTrajectories, simulate_cycles
+from elsa_hitl.sim.config import VirtualParticipantConfig
+from elsa_hitl.sim.ratings import FeltGait, noise_free_scores
+
+FloatArray = NDArray[np.float64]
+
+
+def _ar1(rng: np.random.Generator, n: int, rho: float) -> FloatArray:
+    """Unit-variance AR(1) sequence of length n."""
+    e = rng.standard_normal(n)
+    x = np.empty(n)
+    x[0] = e[0]
+    s = np.sqrt(1.0 - rho**2)
+    for i in range(1, n):
+        x[i] = rho * x[i - 1] + s * e[i]
+    return x
+
+
+def _cycle_inputs(
+    cfg: VirtualParticipantConfig,
+    rng: np.random.Generator,
+    params: FloatArray,
+    n_total: int,
+    session_pos: FloatArray,
+    since_change: FloatArray,
+    missed: NDArray[np.bool_],
+) -> CycleInputs:
+    g, v, d = cfg.gait, cfg.variability, cfg.drift
+    n = params.shape[0]
+    adapt = np.exp(-since_change / d.adaptation_cycles)
+    stride = g.stride_s * (1 + v.stride_cv * _ar1(rng, n, v.ar))
+    stride *= (1 + d.fatigue_stride * session_pos) * (1 + d.adaptation_stride * adapt)
+    stance = g.stance_frac + v.stance_frac_sd * _ar1(rng, n, v.ar)
+    amp = g.progression_amp_deg * (1 + v.progression_cv * _ar1(rng, n, v.ar))
+    amp *= 1 + d.adaptation_progression * adapt
+    load = (1 + v.load_cv * _ar1(rng, n, v.ar)) * (1 + d.fatigue_load * session_pos)
+    hs = g.theta_hs_deg + v.theta_hs_sd_deg * _ar1(rng, n + 1, v.ar)
+    contact = g.contact_angle_deg + v.contact_sd_deg * _ar1(rng, n, v.ar)
+    return CycleInputs(
+        stride_s=stride,
+        stance_frac=stance,
+        d_plant=params[:, 0].copy(),
+        theta_trig=params[:, 1].copy(),
+        tau_lim=params[:, 2].copy(),
+        theta_hs=hs[:-1],
+        theta_hs_next=hs[1:],
+        contact_angle=contact,
+        progression_amp=amp,
+        load_gain=load,
+        mass_kg=np.full(n, g.mass_kg),
+        missed_hs=missed,
+    )
+
+
+def _cycle_truth(
+    traj: CycleTrajectories, inputs: CycleInputs, mass: float
+) -> dict[str, FloatArray]:
+    """Felt / true per-cycle quantities from the noise-free trajectories."""
+    dt = traj.dt
+    n, n_steps = traj.theta.shape
+    t = np.arange(n_steps) * dt
+    j_mpa = np.rint(np.nan_to_num(traj.t_mpa) / dt).astype(int)
+    drop = traj.theta[np.arange(n), j_mpa] - traj.theta[:, 0]
+    win = (t[None, :] >= traj.t_trigger[:, None]) & (t[None, :] < traj.t_po_end[:, None])
+    power = -traj.tau * traj.omega * np.pi / 180.0
+    energy = np.where(win, power, 0.0).sum(axis=1) * dt
+    generated = np.where(win, np.maximum(power, 0.0), 0.0).sum(axis=1) * dt
+    peak_tau = np.where(win, traj.tau, -np.inf).max(axis=1)
+    peak_vel = np.where(win, -traj.omega, -np.inf).max(axis=1)
+    bad = np.isnan(traj.t_trigger)
+    return {
+        "drop_deg": np.where(bad, np.nan, drop),
+        "delay_s": traj.t_trigger - traj.t_mpa,
+        "peak_pf_velocity_dps": np.where(bad, np.nan, peak_vel),
+        "push_off_s": traj.t_po_end - traj.t_trigger,
+        "peak_torque_nm": np.where(bad, np.nan, peak_tau),
+        "energy_net_j": np.where(bad, np.nan, energy),
+        "energy_generated_j": np.where(bad, np.nan, generated),
+        "energy_j_per_kg": np.where(bad, np.nan, generated / mass),
+        "onset_pct": 100.0 * traj.t_trigger / inputs.stride_s,
+    }
+
+
+_INPUT_FIELDS = tuple(f.name for f in dataclasses.fields(CycleInputs))
+
+
+def _concat_inputs(parts: list[CycleInputs], l_heel: list[float]) -> CycleInputs:
+    """Stack the cycles of several blocks, with each block's heel lever as a per-cycle array."""
+    cols: dict[str, Any] = {}
+    for name in _INPUT_FIELDS:
+        if name == "l_heel":
+            cols[name] = np.concatenate(
+                [np.full(p.stride_s.shape[0], lh) for p, lh in zip(parts, l_heel, strict=True)]
+            )
+        else:
+            cols[name] = np.concatenate([getattr(p, name) for p in parts])
+    return CycleInputs(**cols)
+
+
+def _slice_traj(traj: CycleTrajectories, rows: slice, n_steps: int) -> CycleTrajectories:
+    """Rows of one block, cut to the step count its own integration would have had."""
+    return CycleTrajectories(
+        dt=traj.dt,
+        theta=traj.theta[rows, :n_steps],
+        omega=traj.omega[rows, :n_steps],
+        tau=traj.tau[rows, :n_steps],
+        fsm=traj.fsm[rows, :n_steps],
+        t_mpa=traj.t_mpa[rows],
+        t_trigger=traj.t_trigger[rows],
+        t_heel_off=traj.t_heel_off[rows],
+        t_po_end=traj.t_po_end[rows],
+        t_toe_off=traj.t_toe_off[rows],
+    )
+
+
+def _integrate(
+    inputs: list[CycleInputs],
+    cfgs: list[VirtualParticipantConfig],
+    shapes: StanceShapes,
+    max_cycles: int = 4096,
+) -> list[CycleTrajectories]:
+    """simulate_cycles for several cycle sets at once, exactly as one call each would give.
+
+    Sets that share the device (controller, actuator) and body model up to the heel lever are
+    integrated in one vectorised call (the heel lever travels per cycle), in chunks of at most
+    `max_cycles` cycles. Each set's rows are cut to its own step count, so every number equals
+    the one of a separate call (the integration is elementwise over cycles).
+    """
+    dt = 1e-3
+    out: list[CycleTrajectories | None] = [None] * len(inputs)
+    groups: dict[tuple[Any, ...], list[int]] = {}
+    for i, cfg in enumerate(cfgs):
+        key = (cfg.controller, cfg.actuator, dataclasses.replace(cfg.body, l_heel=0.0))
+        groups.setdefault(key, []).append(i)
+    for members in groups.values():
+        # similar stance durations share a chunk: the stance loop runs to the chunk's longest
+        members = sorted(
+            members, key=lambda i: float(np.max(inputs[i].stride_s * inputs[i].stance_frac))
+        )
+        chunk: list[int] = []
+        count = 0
+        chunks: list[list[int]] = []
+        for i in members:
+            n = inputs[i].stride_s.shape[0]
+            if chunk and count + n > max_cycles:
+                chunks.append(chunk)
+                chunk, count = [], 0
+            chunk.append(i)
+            count += n
+        if chunk:
+            chunks.append(chunk)
+        for ids in chunks:
+            c0 = cfgs[ids[0]]
+            both = _concat_inputs([inputs[i] for i in ids], [cfgs[i].body.l_heel for i in ids])
+            traj = simulate_cycles(both, shapes, c0.controller, c0.actuator, c0.body, dt=dt)
+            row = 0
+            for i in ids:
+                n = inputs[i].stride_s.shape[0]
+                n_steps = int(np.ceil(inputs[i].stride_s.max() / dt)) + 2
+                out[i] = _slice_traj(traj, slice(row, row + n), n_steps)
+                row += n
+    return [t for t in out if t is not None]
+
+
+def _nominal_inputs(cfg: VirtualParticipantConfig, q: FloatArray) -> CycleInputs:
+    """The nominal cycle (module docstring of `nominal_cycle_truth`) at each p of q (m, 3)."""
+    g = cfg.gait
+    m = q.shape[0]
+    ones = np.ones(m)
+    return CycleInputs(
+        stride_s=g.stride_s * ones,
+        stance_frac=g.stance_frac * ones,
+        d_plant=q[:, 0].copy(),
+        theta_trig=q[:, 1].copy(),
+        tau_lim=q[:, 2].copy(),
+        theta_hs=g.theta_hs_deg * ones,
+        theta_hs_next=g.theta_hs_deg * ones,
+        contact_angle=g.contact_angle_deg * ones,
+        progression_amp=g.progression_amp_deg * ones,
+        load_gain=ones.copy(),
+        mass_kg=g.mass_kg * ones,
+        missed_hs=np.zeros(m, bool),
+    )
+
+
+def nominal_cycle_truth_many(
+    cfgs: list[VirtualParticipantConfig], parameters: list[FloatArray], chunk: int = 512
+) -> list[dict[str, FloatArray]]:
+    """`nominal_cycle_truth` of several participants at once: parameters[i] (m_i, 3) for
+    cfgs[i]; all cycles go through one vectorised integration (`_integrate`)."""
+    shapes = stance_shapes(bundled_healthy_curves())
+    sets: list[CycleInputs] = []
+    owners: list[int] = []
+    for i, (cfg, p) in enumerate(zip(cfgs, parameters, strict=True)):
+        q = np.atleast_2d(np.asarray(p, dtype=float))
+        for lo in range(0, q.shape[0], chunk):
+            sets.append(_nominal_inputs(cfg, q[lo : lo + chunk]))
+            owners.append(i)
+    trajs = _integrate(sets, [cfgs[i] for i in owners], shapes, max_cycles=2048)
+    parts: list[list[dict[str, FloatArray]]] = [[] for _ in cfgs]
+    for inp, traj, i in zip(sets, trajs, owners, strict=True):
+        parts[i].append(_absent_push_off(traj, inp, _cycle_truth(traj, inp, cfgs[i].gait.mass_kg)))
+    out = []
+    for got in parts:
+        got = got or [_cycle_truth_empty()]
+        out.append({key: np.concatenate([d[key] for d in got]) for key in got[0]})
+    return out
+
+
+def _absent_push_off(
+    traj: CycleTrajectories, inputs: CycleInputs, truth: dict[str, FloatArray]
+) -> dict[str, FloatArray]:
+    """Nominal cycles whose dorsiflexion never reaches theta_trig have no push-off: their
+    drop is the drop to the deepest angle of early stance, push-off "starts" at toe-off
+    (delay = toe-off - MPA, onset = toe-off in % of the cycle) and its velocity, duration,
+    torque and energies are zero (instead of the session truth's NaN)."""
+    none = np.isnan(traj.t_trigger)
+    if not none.any():
+        return truth
+    out = dict(truth)
+    n = traj.theta.shape[0]
+    j_mpa = np.rint(np.nan_to_num(traj.t_mpa) / traj.dt).astype(int)
+    drop = traj.theta[np.arange(n), j_mpa] - traj.theta[:, 0]
+    out["drop_deg"] = np.where(none, drop, truth["drop_deg"])
+    out["delay_s"] = np.where(none, traj.t_toe_off - traj.t_mpa, truth["delay_s"])
+    out["onset_pct"] = np.where(none, 100.0 * traj.t_toe_off / inputs.stride_s, truth["onset_pct"])
+    for key in (
+        "peak_pf_velocity_dps",
+        "push_off_s",
+        "peak_torque_nm",
+        "energy_net_j",
+        "energy_generated_j",
+        "energy_j_per_kg",
+    ):
+        out[key] = np.where(none, 0.0, truth[key])
+    return out
+
+
+def _cycle_truth_empty() -> dict[str, FloatArray]:
+    keys = (
+        "drop_deg",
+        "delay_s",
+        "peak_pf_velocity_dps",
+        "push_off_s",
+        "peak_torque_nm",
+        "energy_net_j",
+        "energy_generated_j",
+        "energy_j_per_kg",
+        "onset_pct",
+    )
+    return {k: np.zeros(0) for k in keys}
+
+
+def nominal_cycle_truth(
+    cfg: VirtualParticipantConfig, parameters: ArrayLike
+) -> dict[str, FloatArray]:
+    """True per-cycle quantities (`_cycle_truth` keys) of the nominal cycle at each p (m, 3).
+
+    The nominal cycle is the participant's unperturbed gait: mean stride, stance share,
+    progression, contact and heel-strike angles, unit load, no fatigue drift, no adaptation
+    transient, no corruption, no sensor noise. Vectorised over p (one cycle per row). Where
+    the trigger angle is never reached the push-off is absent (`_absent_push_off`).
+    """
+    p = np.atleast_2d(np.asarray(parameters, dtype=float))
+    return nominal_cycle_truth_many([cfg], [p])[0]
+
+
+def noise_free_block_scores(
+    cfg: VirtualParticipantConfig, parameters: ArrayLike
+) -> tuple[FloatArray, FloatArray]:
+    """Noise-free comfort and assistance [points] at each p (m, 3): the latent scores of the
+    rating model on the nominal cycle's felt gait (no carry-over, no noise, no rounding)."""
+    p = np.atleast_2d(np.asarray(parameters, dtype=float))
+    tr = nominal_cycle_truth(cfg, p)
+    felt = FeltGait(tr["drop_deg"], tr["onset_pct"], tr["energy_j_per_kg"])
+    return noise_free_scores(p, felt, cfg.preference, cfg.scale)

@@ -30,6 +30,16 @@ only (higher is better):
   rated blocks, which a random protocol spreads over the box).
 
 Only evaluation code may import this module (import-linter contract in pyproject.toml).
+
+Why one module of about 490 lines (the newcomer rule asks for a reason above ~400): it is one
+concept read top to bottom, references and responses -> fixed scales -> J -> search ->
+optimum / regret, and its parts share state that a split would scatter. The grid and optimum
+caches (`_GRID_CACHE`, `_TRUTH_CACHE`) and the batched response `_responses` are used by the
+scales, the objective and the search alike, and tests/sim/test_truth.py swaps all three on
+this module to check the search against a known synthetic answer; sibling modules would have
+to reach back into this one for them. The import contract names exactly this module
+(`forbidden_modules = ["elsa_hitl.sim.truth"]`, pinned by tests/evaluation/test_layering.py),
+so any piece of the oracle moved to another module would fall outside it.
 """
 
 from __future__ import annotations

@@ -137,7 +137,7 @@ class StanceState:
 
 @dataclass(frozen=True)
 class StanceSetup:
-    """Per-cycle constants of the stance steps (same operations, same order as before)."""
+    """The constants of the stance steps, computed once per `simulate_cycles` call."""
 
     inputs: CycleInputs
     ctl: FixedController

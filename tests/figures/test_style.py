@@ -29,6 +29,7 @@ def _plain(value):
 
 
 def test_apply_style_sets_every_key_and_only_those():
+    outside = mpl.rcParams["axes.spines.top"]
     with mpl.rc_context():
         mpl.rcdefaults()
         before = dict(mpl.rcParams)
@@ -38,7 +39,7 @@ def test_apply_style_sets_every_key_and_only_those():
         for key, value in style.STYLE.items():
             got = _plain(after[key])
             assert got in (_plain(value), [value]), key  # font.family is stored as a list
-    assert mpl.rcParams["axes.spines.top"] == before["axes.spines.top"]  # context restored
+    assert mpl.rcParams["axes.spines.top"] == outside  # the context restored what was there
 
 
 def test_style_makes_svg_output_deterministic():

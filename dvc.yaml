@@ -12,6 +12,7 @@ stages:
     - src/elsa_hitl/figures/acquire.py
     - src/elsa_hitl/figures/style.py
     - src/elsa_hitl/healthy.py
+    - src/elsa_hitl/nbclean.py
     - src/elsa_hitl/paths.py
     - src/elsa_hitl/rawdata/__init__.py
     - src/elsa_hitl/rawdata/contract.py
@@ -60,6 +61,7 @@ stages:
     - src/elsa_hitl/gait/features.py
     - src/elsa_hitl/gait/references.py
     - src/elsa_hitl/healthy.py
+    - src/elsa_hitl/nbclean.py
     - src/elsa_hitl/paths.py
     - src/elsa_hitl/rawdata/__init__.py
     - src/elsa_hitl/rawdata/contract.py
@@ -94,6 +96,7 @@ stages:
     - src/elsa_hitl/gait/features.py
     - src/elsa_hitl/gait/references.py
     - src/elsa_hitl/healthy.py
+    - src/elsa_hitl/nbclean.py
     - src/elsa_hitl/paths.py
     - src/elsa_hitl/rawdata/__init__.py
     - src/elsa_hitl/rawdata/contract.py
@@ -134,6 +137,7 @@ stages:
     - src/elsa_hitl/learn/opi/scaling.py
     - src/elsa_hitl/learn/reward.py
     - src/elsa_hitl/learn/transitions.py
+    - src/elsa_hitl/nbclean.py
     - src/elsa_hitl/paths.py
     - src/elsa_hitl/stages/build_transitions.py
     - src/elsa_hitl/stages/common.py
@@ -168,6 +172,7 @@ stages:
     - src/elsa_hitl/learn/opi/scaling.py
     - src/elsa_hitl/learn/reward.py
     - src/elsa_hitl/learn/transitions.py
+    - src/elsa_hitl/nbclean.py
     - src/elsa_hitl/paths.py
     - src/elsa_hitl/stages/common.py
     - src/elsa_hitl/stages/train.py
@@ -209,6 +214,7 @@ stages:
     - src/elsa_hitl/learn/validate/improvement.py
     - src/elsa_hitl/learn/validate/sensitivity.py
     - src/elsa_hitl/learn/validate/settings.py
+    - src/elsa_hitl/nbclean.py
     - src/elsa_hitl/paths.py
     - src/elsa_hitl/stages/common.py
     - src/elsa_hitl/stages/validate.py
@@ -275,6 +281,7 @@ stages:
       - src/elsa_hitl/learn/validate/improvement.py
       - src/elsa_hitl/learn/validate/sensitivity.py
       - src/elsa_hitl/learn/validate/settings.py
+      - src/elsa_hitl/nbclean.py
       - src/elsa_hitl/paths.py
       - src/elsa_hitl/stages/ablate.py
       - src/elsa_hitl/stages/common.py
@@ -335,6 +342,7 @@ stages:
     - src/elsa_hitl/learn/validate/improvement.py
     - src/elsa_hitl/learn/validate/sensitivity.py
     - src/elsa_hitl/learn/validate/settings.py
+    - src/elsa_hitl/nbclean.py
     - src/elsa_hitl/paths.py
     - src/elsa_hitl/stages/ablate.py
     - src/elsa_hitl/stages/common.py
@@ -407,6 +415,7 @@ stages:
     - src/elsa_hitl/learn/validate/improvement.py
     - src/elsa_hitl/learn/validate/sensitivity.py
     - src/elsa_hitl/learn/validate/settings.py
+    - src/elsa_hitl/nbclean.py
     - src/elsa_hitl/paths.py
     - src/elsa_hitl/stages/ablate.py
     - src/elsa_hitl/stages/common.py

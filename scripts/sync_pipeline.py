@@ -85,9 +85,14 @@ def _docstring_only(path: Path) -> bool:
     return all(isinstance(n, ast.Expr) and isinstance(n.value, ast.Constant) for n in body)
 
 
-def library_deps(notebook: Path) -> list[str]:
-    """src/ files a notebook's stage depends on: its modules' closure and their resources."""
-    files = {module_file(m) for m in closure(notebook_modules(notebook))}
+def library_deps(notebook: Path, cmd: str = "") -> list[str]:
+    """src/ files a notebook's stage depends on: the closure of the modules its notebook
+    imports and of those its command runs (`python -m elsa_hitl.nbclean`), and their
+    resources."""
+    run = {
+        m for m in re.findall(r"python -m (elsa_hitl(?:\.\w+)+)", cmd) if module_file(m).exists()
+    }
+    files = {module_file(m) for m in closure(notebook_modules(notebook) | run)}
     files = {f for f in files if not _docstring_only(f)}  # such a file changes no result
     resources = {
         SRC / "resources" / name
@@ -159,7 +164,7 @@ def synced(dvc: dict) -> dict:
         if not nb:
             continue
         others = [d for d in body.get("deps", []) if not str(d).startswith("src/")]
-        body["deps"] = others + library_deps(ROOT / nb.group(0))
+        body["deps"] = others + library_deps(ROOT / nb.group(0), body["cmd"])
     return dvc
 
 

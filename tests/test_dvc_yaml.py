@@ -20,12 +20,14 @@ def stages():
                 name,
                 ROOT / nb.group(0),
                 [d for d in body.get("deps", []) if d.startswith("src/")],
+                body["cmd"],
             )
 
 
-@pytest.mark.parametrize("name, notebook, deps", list(stages()), ids=lambda x: str(x)[:30])
-def test_stage_depends_on_the_code_it_runs(name, notebook, deps):
-    needed = sync.library_deps(notebook)
+@pytest.mark.parametrize("name, notebook, deps, cmd", list(stages()), ids=lambda x: str(x)[:30])
+def test_stage_depends_on_the_code_it_runs(name, notebook, deps, cmd):
+    needed = sync.library_deps(notebook, cmd)
+    assert "src/elsa_hitl/nbclean.py" in needed  # every stage cleans its executed notebook
     assert sorted(deps) == needed, (
         f"dvc.yaml stage {name!r}: missing {sorted(set(needed) - set(deps))}, "
         f"stale {sorted(set(deps) - set(needed))}; run python scripts/sync_pipeline.py"

@@ -8,7 +8,10 @@ Prints, side by side in one run, blocks per second of
 * new: `simulate_blocks` with B blocks of a 20-member cohort integrated in one vectorised call
   (same physics, variability, noise, corruption and ratings; each block exactly as alone),
 * the environment `walk_many` (simulation + the pipeline's feature extraction), and
-* the truth oracle (noise-free J evaluations per second).
+* the truth oracle (noise-free J evaluations per second), and
+* seconds per block of `simulate_blocks` at B = 10 and B = 40 of the commit before the exact
+  block-simulator speed-ups (BLOCKS_BASELINE) and of this tree, on identical inputs (a
+  20-member cohort, one thread, best of REPEATS), each in a subprocess, and their ratio.
 Usage: python benchmarks/bench_environment.py [batch] [old_blocks]
 """
 
@@ -29,6 +32,31 @@ from elsa_hitl.sim.recording import virtual_config
 from elsa_hitl.sim.truth import RewardConfig, box_grid, objective
 
 BASELINE = "a724e5d"
+BLOCKS_BASELINE = "aad147f"
+BLOCK_BATCHES = (10, 40)
+REPEATS = 3
+_BLOCKS_SCRIPT = """
+import time
+import numpy as np
+from threadpoolctl import threadpool_limits
+from elsa_hitl.sim.block import simulate_blocks
+from elsa_hitl.sim.cohort import make_cohort
+cohort = make_cohort(20)
+lo, hi = np.array([0.0, 3.0, 20.0]), np.array([0.5, 11.0, 50.0])
+out = []
+with threadpool_limits(1):
+    for b in {batches}:
+        params = lo + np.random.default_rng(b).random((b, 3)) * (hi - lo)
+        cfgs = [cohort[i % len(cohort)].config for i in range(b)]
+        best = np.inf
+        for _ in range({repeats}):
+            rngs = [np.random.default_rng(s) for s in range(b)]
+            t0 = time.perf_counter()
+            simulate_blocks(cfgs, params, rngs, block=np.arange(b) % 50, n_blocks=50)
+            best = min(best, (time.perf_counter() - t0) / b)
+        out.append(best)
+print(*out)
+"""
 _BASELINE_SCRIPT = """
 import time
 from elsa_hitl.sim.participant import simulate_session
@@ -40,27 +68,45 @@ print(n / (time.perf_counter() - t0), n / (time.process_time() - c0))
 """
 
 
-def baseline(n_blocks: int) -> tuple[float, float] | None:
-    """(blocks/s, CPU blocks/s) of the baseline commit's session, or None without git."""
+def _run_at(commit: str | None, script: str) -> list[float] | None:
+    """The numbers `script` prints, run on the src of `commit` (extracted with `git archive`;
+    None: this tree), or None without git."""
     repo = Path(__file__).resolve().parents[1]
     with tempfile.TemporaryDirectory() as tmp:
         try:
-            archive = subprocess.run(
-                ["git", "-C", str(repo), "archive", BASELINE, "src"],
-                check=True,
-                capture_output=True,
-            ).stdout
-            subprocess.run(["tar", "-x", "-C", tmp], input=archive, check=True)
+            src = repo / "src"
+            if commit is not None:
+                archive = subprocess.run(
+                    ["git", "-C", str(repo), "archive", commit, "src"],
+                    check=True,
+                    capture_output=True,
+                ).stdout
+                subprocess.run(["tar", "-x", "-C", tmp], input=archive, check=True)
+                src = Path(tmp) / "src"
             out = subprocess.run(
-                [sys.executable, "-c", _BASELINE_SCRIPT.format(n=n_blocks)],
+                [sys.executable, "-c", script],
                 check=True,
                 capture_output=True,
                 text=True,
-                env={"PYTHONPATH": str(Path(tmp) / "src"), "PATH": "/usr/bin:/bin"},
+                env={"PYTHONPATH": str(src), "PATH": "/usr/bin:/bin"},
             ).stdout.split()
         except (OSError, subprocess.CalledProcessError):
             return None
-    return float(out[0]), float(out[1])
+    return [float(x) for x in out]
+
+
+def baseline(n_blocks: int) -> tuple[float, float] | None:
+    """(blocks/s, CPU blocks/s) of the baseline commit's session, or None without git."""
+    out = _run_at(BASELINE, _BASELINE_SCRIPT.format(n=n_blocks))
+    return None if out is None else (out[0], out[1])
+
+
+def block_seconds() -> tuple[list[float], list[float]] | None:
+    """s/block of simulate_blocks at each of BLOCK_BATCHES: (BLOCKS_BASELINE, this tree)."""
+    script = _BLOCKS_SCRIPT.format(batches=BLOCK_BATCHES, repeats=REPEATS)
+    old = _run_at(BLOCKS_BASELINE, script)
+    new = _run_at(None, script)
+    return None if old is None or new is None else (old, new)
 
 
 def main(batch: int, old_blocks: int) -> None:
@@ -110,6 +156,13 @@ def main(batch: int, old_blocks: int) -> None:
         )
     print(f"{f'environment walk_many (batch {n_env})':38s}{env:10.2f}{1 / env:10.3f}")
     print(f"{'truth oracle J(p) evaluations/s':38s}{oracle:10.1f}")
+    blocks = block_seconds()
+    if blocks is not None:
+        print(
+            f"{'simulate_blocks s/block':38s}{BLOCKS_BASELINE:>10s}{'this tree':>10s}{'ratio':>14s}"
+        )
+        for b, t_old, t_new in zip(BLOCK_BATCHES, *blocks, strict=True):
+            print(f"{f'  batch {b}':38s}{t_old:10.4f}{t_new:10.4f}{t_old / t_new:13.2f}x")
 
 
 if __name__ == "__main__":

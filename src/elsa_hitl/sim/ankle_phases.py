@@ -13,16 +13,13 @@ Units: theta [deg], omega [deg/s], torque [N m] (plantarflexion positive), time 
 
 from __future__ import annotations
 
-from dataclasses import dataclass, fields
+from dataclasses import dataclass
 from typing import TYPE_CHECKING
 
 import numpy as np
 from numpy.typing import NDArray
 
 from elsa_hitl.device import (
-    FSM_EARLY_STANCE,
-    FSM_PUSH_OFF,
-    FSM_ROLLOVER,
     FSM_SWING,
     Actuator,
     FixedController,
@@ -60,7 +57,7 @@ def heel_rocker(
     d_plant: FloatArray,
     den_h: FloatArray,
     phi: FloatArray,
-    foot_flat: BoolArray,
+    not_flat: BoolArray,
     ctl: FixedController,
     dt: float,
 ) -> tuple[FloatArray, BoolArray, FloatArray]:
@@ -68,11 +65,11 @@ def heel_rocker(
     ``k_plant (theta' - theta_eq) + d_plant (theta' - theta) / dt = m_heel``, so
     ``theta' = (m_heel + k_plant theta_eq + d_plant theta / dt) / (k_plant + d_plant / dt)``
     (``den_h``) and ``tau = k_plant (theta' - theta_eq) + d_plant (theta' - theta) / dt``.
-    The foot lands (foot flat) where theta' meets the shank progression phi.
-    Returns (theta', lands, tau)."""
+    The foot lands (foot flat) where it is not yet flat (not_flat) and theta' meets the shank
+    progression phi. All arrays (n,). Returns (theta' [deg], lands, tau [N m])."""
     kp, dp = ctl.k_plant, d_plant
     th_h = (m_heel + kp * ctl.theta_eq + dp * th / dt) / den_h
-    lands = ~foot_flat & (th_h <= phi)
+    lands = not_flat & (th_h <= phi)
     tau_heel = kp * (th_h - ctl.theta_eq) + dp * (th_h - th) / dt
     return th_h, lands, tau_heel
 
@@ -80,30 +77,59 @@ def heel_rocker(
 # ---- FSM 1 after foot flat, FSM 2: ankle rocker ---------------------------------------------
 
 
+@dataclass(frozen=True)
+class RockerGains:
+    """Eq. 3.1 gains of the flat foot per cycle, (n,) each: the plantar gains before rollover
+    (FSM 1), the dorsi gains in it (FSM 2). They change only when a cycle enters rollover, so
+    the stance loop builds them then (`of`), not every step."""
+
+    k: FloatArray
+    """Stiffness k [N m/deg]."""
+    d: FloatArray
+    """Damping d [N m/(deg/s)]."""
+    k_theta_eq: FloatArray
+    """k theta_eq [N m]."""
+    den: FloatArray
+    """Implicit denominator k_b + b_b / dt + k + d / dt [N m/deg]."""
+
+    @classmethod
+    def of(
+        cls,
+        rollover: BoolArray,
+        d_plant: FloatArray,
+        den_f_dors: float,
+        den_f_plant: FloatArray,
+        ctl: FixedController,
+    ) -> RockerGains:
+        """The gains of each cycle, (n,) each, given whether it is in rollover."""
+        k = np.where(rollover, ctl.k_dors, ctl.k_plant)
+        return cls(
+            k=k,
+            d=np.where(rollover, ctl.d_dors, d_plant),
+            k_theta_eq=k * ctl.theta_eq,
+            den=np.where(rollover, den_f_dors, den_f_plant),
+        )
+
+
 def ankle_rocker(
     th: FloatArray,
     body_drive0: FloatArray,
-    rollover: BoolArray,
-    d_plant: FloatArray,
-    den_f_dors: float,
-    den_f_plant: FloatArray,
+    gains: RockerGains,
     ctl: FixedController,
     body: BodyModel,
     dt: float,
 ) -> tuple[FloatArray, FloatArray, FloatArray]:
     """Foot flat before the trigger (FSM 1 after foot flat, FSM 2 rollover): the compliant
     body coupling ``k_b (phi - theta') + b_b (dphi - (theta' - theta) / dt)`` balances Eq. 3.1
-    with the plantar gains (FSM 1) or the dorsi gains (FSM 2):
+    with the plantar gains (FSM 1) or the dorsi gains (FSM 2) (`RockerGains`):
     ``theta' = (body_drive + k theta_eq + d theta / dt) / (k_b + b_b / dt + k + d / dt)``,
     ``body_drive = k_b phi + b_b dphi + b_b theta / dt``,
     ``tau = k (theta' - theta_eq) + d (theta' - theta) / dt``.
-    Returns (theta', tau, body_drive); push-off reuses body_drive."""
-    kp, dp = ctl.k_plant, d_plant
-    k_i = np.where(rollover, ctl.k_dors, kp)
-    d_i = np.where(rollover, ctl.d_dors, dp)
+    All arrays (n,). Returns (theta' [deg], tau [N m], body_drive [N m]); push-off reuses
+    body_drive."""
+    k_i, d_i = gains.k, gains.d
     body_drive = body_drive0 + body.body_damping * th / dt
-    den_f = np.where(rollover, den_f_dors, den_f_plant)
-    th_f = (body_drive + k_i * ctl.theta_eq + d_i * th / dt) / den_f
+    th_f = (body_drive + gains.k_theta_eq + d_i * th / dt) / gains.den
     tau_f = k_i * (th_f - ctl.theta_eq) + d_i * (th_f - th) / dt
     return th_f, tau_f, body_drive
 
@@ -115,22 +141,29 @@ def push_off_motor(
     tn: float,
     t_trig: FloatArray,
     motor0: FloatArray,
+    span: FloatArray,
     tau_lim: FloatArray,
     om: FloatArray,
     at_target: BoolArray,
     ctl: FixedController,
     act: Actuator,
 ) -> FloatArray:
-    """Motor torque in push-off: a time-based ramp from its value at the trigger ``m0`` to
-    ``tau_lim`` over the rise time, ``cmd = min(m0 + (tau_lim - m0) clip((t' - t_trig) /
-    t_rise, 0, 1), tau_lim)``, capped by the linear torque-speed curve
-    ``avail = tau_stall clip(1 - max(-omega, 0) / omega_0, 0, 1)``; zero once the foot has
-    reached the target angle."""
-    ramp = np.clip((tn - t_trig) / ctl.rise_time_s, 0.0, 1.0)
-    motor_cmd = np.minimum(motor0 + (tau_lim - motor0) * ramp, tau_lim)
+    """Motor torque in push-off [N m], (n,): a time-based ramp from its value at the trigger
+    ``m0`` to ``tau_lim`` over the rise time, ``cmd = min(m0 + (tau_lim - m0) clip((t' -
+    t_trig) / t_rise, 0, 1), tau_lim)`` (span = tau_lim - m0, fixed from the trigger on),
+    capped by the linear torque-speed curve ``avail = tau_stall clip(1 - max(-omega, 0) /
+    omega_0, 0, 1)``; zero once the foot has reached the target angle.
+
+    The clips are a maximum and a minimum: t' > t_trig in push-off, so the ramp's argument is
+    positive (min(max()) and clip then agree bit for bit; they differ only on -0.0), and
+    ``1 - max(-omega, 0) / omega_0`` is at most 1 (its upper clip is the identity)."""
+    ramp = np.minimum(np.maximum((tn - t_trig) / ctl.rise_time_s, 0.0), 1.0)
+    motor_cmd = np.minimum(motor0 + span * ramp, tau_lim)
     pf_vel = np.maximum(-om, 0.0)
-    avail = act.stall_torque * np.clip(1.0 - pf_vel / act.no_load_velocity, 0.0, 1.0)
-    return np.where(at_target, 0.0, np.minimum(motor_cmd, avail))
+    avail = act.stall_torque * np.maximum(1.0 - pf_vel / act.no_load_velocity, 0.0)
+    motor = np.minimum(motor_cmd, avail)
+    motor[at_target] = 0.0
+    return motor
 
 
 def push_off_flat(
@@ -139,11 +172,14 @@ def push_off_flat(
     """Push-off with the heel still down: the body coupling balances spring plus motor,
     ``theta' = (body_drive - motor + k_s theta_s0) / (k_b + b_b / dt + k_s)`` (spring engaged;
     ``(body_drive - motor) / (k_b + b_b / dt)`` below its rest angle),
-    ``tau = tau_s(theta') + motor``. Returns (theta', tau)."""
+    ``tau = tau_s(theta') + motor``. Arrays (n,). Returns (theta' [deg], tau [N m])."""
     kb, bb = body.body_stiffness, body.body_damping
     ks = act.spring_k
-    th_p = (body_drive - motor + ks * act.spring_theta0) / (kb + bb / dt + ks)
-    th_p = np.where(th_p < act.spring_theta0, (body_drive - motor) / (kb + bb / dt), th_p)
+    net = body_drive - motor
+    th_p = (net + ks * act.spring_theta0) / (kb + bb / dt + ks)
+    below = th_p < act.spring_theta0
+    if below.any():
+        th_p = np.where(below, net / (kb + bb / dt), th_p)
     tau_p = spring(th_p, act) + motor
     return th_p, tau_p
 
@@ -167,25 +203,29 @@ def forefoot_rocker(
     ``omega' = (omega + c (m_fore - tau_s(theta) - motor)) / (1 + c b(w))`` with
     ``c = dt (180 / pi) / I`` (``den_o`` = 1 + c b(w)), limited to ``-omega_max``, and
     ``theta' = theta + omega' dt``; a foot that reaches ``theta_tar`` stops there, bearing at
-    most m_fore. At heel lift the dorsiflexion velocity is dropped. Returns (theta', omega',
-    tau, reach)."""
+    most m_fore. At heel lift the dorsiflexion velocity is dropped. Arrays (n,). Returns
+    (theta' [deg], omega' [deg/s], tau [N m], reach)."""
     drive = m_fore - spring(th, act) - motor
     om_start = np.where(lifts, np.minimum(om, 0.0), om)
     om_o = (om_start + c * drive) / den_o
     om_o = np.maximum(om_o, -act.max_velocity)
     th_o = th + om_o * dt
     reach = free & (at_target | (th_o <= ctl.theta_tar))
-    th_o = np.where(reach, ctl.theta_tar, th_o)
-    om_o = np.where(reach, 0.0, om_o)
+    if not reach.any():
+        return th_o, om_o, spring(th_o, act) + motor, reach
+    th_o[reach] = ctl.theta_tar
+    om_o[reach] = 0.0
     tau_so = spring(th_o, act) + motor
-    tau_o = np.where(reach, np.minimum(m_fore, tau_so), tau_so)
-    return th_o, om_o, tau_o, reach
+    return th_o, om_o, np.where(reach, np.minimum(m_fore, tau_so), tau_so), reach
 
 
 @dataclass(frozen=True)
 class PushOffCycles:
-    """The per-cycle inputs of a push-off step (arrays of shape (n,) or of one subset)."""
+    """The per-cycle inputs of a push-off step, arrays of shape (n,) over all cycles (`mask`
+    selects the cycles in push-off; the others' results are discarded)."""
 
+    mask: BoolArray
+    """The cycles in push-off (live and triggered)."""
     th: FloatArray
     """Ankle angle at t_j [deg]."""
     om: FloatArray
@@ -198,24 +238,16 @@ class PushOffCycles:
     """Implicit denominator of the heel-off dynamics [-]."""
     motor0: FloatArray
     """Motor torque at the trigger [N m]."""
+    span: FloatArray
+    """tau_lim - motor0 [N m]."""
     tau_lim: FloatArray
     """Motor torque limit [N m]."""
     t_trig: FloatArray
     """Trigger time [s]."""
-    flat: BoolArray
-    """Foot flat after this step's heel rocker."""
     heel_off: BoolArray
-    """Heel lifted before this step."""
+    """Heel lifted before this step (only ever in push-off)."""
     at_target: BoolArray
-    """Target angle reached before this step."""
-    th_heel: FloatArray
-    """The heel rocker's theta' (taken where the foot is not yet flat) [deg]."""
-    tau_heel: FloatArray
-    """The heel rocker's torque [N m]."""
-
-    def take(self, idx: NDArray[np.intp]) -> PushOffCycles:
-        """The cycles idx of every field."""
-        return type(self)(**{f.name: getattr(self, f.name)[idx] for f in fields(self)})
+    """Target angle reached before this step (only ever in push-off)."""
 
 
 def push_off(
@@ -227,23 +259,32 @@ def push_off(
     body: BodyModel,
     dt: float,
 ) -> tuple[FloatArray, FloatArray, FloatArray, BoolArray, BoolArray, BoolArray]:
-    """Push-off (FSM 3) of the cycles given: motor torque (`push_off_motor`), heel down
-    (`push_off_flat`) or heel off (`forefoot_rocker`). The heel lifts when spring plus motor
-    exceed the body weight's forefoot moment, ``tau_p > m_fore``, and relands when the foot
-    dorsiflexes again with ``tau_p < m_fore``. Returns (theta', tau, omega', lifts, reach,
-    free), free = heel off after the step."""
-    th, om, m_fore, flat = cyc.th, cyc.om, cyc.m_fore, cyc.flat
-    motor = push_off_motor(tn, cyc.t_trig, cyc.motor0, cyc.tau_lim, om, cyc.at_target, ctl, act)
+    """Push-off (FSM 3): motor torque (`push_off_motor`), heel down (`push_off_flat`) or heel
+    off (`forefoot_rocker`); the foot of a cycle in push-off is flat. The heel lifts when
+    spring plus motor exceed the body weight's forefoot moment, ``tau_p > m_fore``, and
+    relands when the foot dorsiflexes again with ``tau_p < m_fore``. Evaluated on all n
+    cycles, element by element as on the push-off ones alone; lifts, reach and free are False
+    outside `cyc.mask`. Returns (theta' [deg], tau [N m], omega' [deg/s], lifts, reach, free),
+    (n,) each, free = heel off after the step."""
+    th, om, m_fore = cyc.th, cyc.om, cyc.m_fore
+    motor = push_off_motor(
+        tn, cyc.t_trig, cyc.motor0, cyc.span, cyc.tau_lim, om, cyc.at_target, ctl, act
+    )
     th_p, tau_p = push_off_flat(cyc.body_drive, motor, act, body, dt)
-    lifts = flat & ~cyc.heel_off & (tau_p > m_fore)
-    free = cyc.heel_off | lifts
+    lifts = (tau_p > m_fore) & cyc.mask
+    lifts &= ~cyc.heel_off
+    free = cyc.heel_off & cyc.mask
+    free |= lifts
+    if not free.any():
+        return th_p, tau_p, (th_p - th) / dt, lifts, free, free
     th_o, om_o, tau_o, reach = forefoot_rocker(
         th, om, m_fore, motor, lifts, free, cyc.at_target, cyc.den_o, c, ctl, act, dt
     )
-    relands = free & ~reach & (om_o > 0.0) & (tau_p < m_fore)
-    free = free & ~relands
-    th_new = np.where(free, th_o, np.where(flat, th_p, cyc.th_heel))
-    tau_new = np.where(free, tau_o, np.where(flat, tau_p, cyc.tau_heel))
+    relands = (om_o > 0.0) & (tau_p < m_fore)
+    relands &= ~reach
+    free &= ~relands
+    th_new = np.where(free, th_o, th_p)
+    tau_new = np.where(free, tau_o, tau_p)
     om_new = np.where(free, om_o, (th_new - th) / dt)
     return th_new, tau_new, om_new, lifts, reach, free
 
@@ -252,7 +293,7 @@ def push_off(
 
 
 def missed_heel_strike(
-    hold: BoolArray,
+    hold: NDArray[np.intp],
     th_hold: FloatArray,
     m_pass: FloatArray,
     th: FloatArray,
@@ -260,20 +301,15 @@ def missed_heel_strike(
     new_om: FloatArray,
     new_tau: FloatArray,
     dt: float,
-) -> tuple[FloatArray, FloatArray, FloatArray]:
+) -> None:
     """Missed heel strike: the swing controller holds position against the rolling load,
-    ``theta' = theta_hs + m_pass / k_hold``, ``tau = m_pass``; other cycles keep their step."""
-    new_th = np.where(hold, th_hold, new_th)
-    new_om = np.where(hold, (th_hold - th) / dt, new_om)
-    new_tau = np.where(hold, m_pass, new_tau)
-    return new_th, new_om, new_tau
-
-
-def fsm_state(triggered: BoolArray, rollover: BoolArray, hold: BoolArray) -> NDArray[np.int64]:
-    """The FSM state of a stance sample: 3 after the trigger, 2 in rollover, else 1; 0 (swing
-    mode) where the heel strike was missed."""
-    state = np.where(triggered, FSM_PUSH_OFF, np.where(rollover, FSM_ROLLOVER, FSM_EARLY_STANCE))
-    return np.asarray(np.where(hold, FSM_SWING, state))
+    ``theta' = theta_hs + m_pass / k_hold``, ``tau = m_pass``. Written in place into the
+    cycles `hold` (indices) of new_th [deg], new_om [deg/s] and new_tau [N m], (n,) each;
+    the other cycles keep their step."""
+    th_h = th_hold[hold]
+    new_th[hold] = th_h
+    new_om[hold] = (th_h - th[hold]) / dt
+    new_tau[hold] = m_pass[hold]
 
 
 # ---- FSM 0: swing and the events of the whole trajectory ---------------------------------
@@ -304,25 +340,37 @@ def swing(
     t_sw = inputs.stride_s - t_stance
     t_move = ctl.swing_return_fraction * t_sw
     sw = t_grid[None, :] >= t_stance[:, None]
-    rows, cols = np.nonzero(sw)
+    # the (row, column) pairs of sw in row-major order, as np.nonzero(sw) gives them: the
+    # swing of a row is the tail from its first sample at or past toe-off (t_grid rises)
+    j_sw = np.searchsorted(t_grid, t_stance, side="left")
+    counts = n_steps - j_sw
+    rows = np.repeat(np.arange(n), counts)
+    cols = np.arange(rows.shape[0]) - np.repeat(np.cumsum(counts) - counts - j_sw, counts)
     tm = t_move[rows]
-    s = np.clip((t_grid[cols] - t_stance[rows]) / tm, 0.0, 1.0)
+    since = t_grid[cols] - t_stance[rows]
+    s = np.clip(since / tm, 0.0, 1.0)
     big_d = inputs.theta_hs_next - th_to
     big_v = om_to * t_move
     c3, c4, c5 = 10 * big_d - 6 * big_v, -15 * big_d + 8 * big_v, 6 * big_d - 3 * big_v
-    big_v, c3, c4, c5 = big_v[rows], c3[rows], c4[rows], c5[rows]
-    pos = big_v * s + c3 * s**3 + c4 * s**4 + c5 * s**5
-    vel = (big_v + 3 * c3 * s**2 + 4 * c4 * s**3 + 5 * c5 * s**4) / tm
-    acc = (6 * c3 * s + 12 * c4 * s**2 + 20 * c5 * s**3) / tm**2
-    moving = s < 1.0
-    vel = np.where(moving, vel, 0.0)
-    acc = np.where(moving, acc, 0.0)
+    # once the return is done (s = 1, so s**k = 1) the angle holds its end value and the
+    # velocity and acceleration are zero: the polynomial is evaluated on the moving samples
+    moving = np.flatnonzero(s < 1.0)
+    m_rows = rows[moving]
+    pos = (big_v + c3 + c4 + c5)[rows]
+    vel = np.zeros(rows.shape[0])
+    acc = np.zeros(rows.shape[0])
+    sm, tmm = s[moving], tm[moving]
+    v_m, c3_m, c4_m, c5_m = big_v[m_rows], c3[m_rows], c4[m_rows], c5[m_rows]
+    s2, s3, s4, s5 = sm**2, sm**3, sm**4, sm**5
+    pos[moving] = v_m * sm + c3_m * s3 + c4_m * s4 + c5_m * s5
+    vel[moving] = (v_m + 3 * c3_m * s2 + 4 * c4_m * s3 + 5 * c5_m * s4) / tmm
+    acc[moving] = (6 * c3_m * sm + 12 * c4_m * s2 + 20 * c5_m * s3) / tmm**2
     theta[sw] = th_to[rows] + pos
     omega[sw] = vel
     tau_sw = -(body.foot_inertia * RAD_PER_DEG * acc + body.swing_damping * vel)
     # the low-level current loop ramps the stance torque down after toe-off
     tau_to = tau[np.arange(n), np.clip(np.rint(t_stance / dt).astype(int) - 1, 0, n_steps - 1)]
-    since_to = np.maximum(t_grid[cols] - t_stance[rows], 0.0)
+    since_to = np.maximum(since, 0.0)
     tau_sw = tau_sw + tau_to[rows] * np.exp(-since_to / ctl.torque_release_s)
     tau[sw] = tau_sw
     fsm[sw] = FSM_SWING

@@ -17,7 +17,14 @@ from typing import TYPE_CHECKING
 import numpy as np
 from numpy.typing import NDArray
 
-from elsa_hitl.device import Actuator, FixedController
+from elsa_hitl.device import (
+    FSM_EARLY_STANCE,
+    FSM_PUSH_OFF,
+    FSM_ROLLOVER,
+    FSM_SWING,
+    Actuator,
+    FixedController,
+)
 from elsa_hitl.healthy import GRAVITY, StanceShapes
 from elsa_hitl.sim import ankle_phases as ph
 
@@ -95,7 +102,8 @@ def drive_terms(
 
 @dataclass
 class StanceState:
-    """The integration state of every cycle at the current sample (arrays of shape (n,))."""
+    """The integration state of every cycle at the current sample (arrays of shape (n,)), with
+    what the loop derives from it only when it changes (gains, ramp span, FSM state)."""
 
     th: FloatArray
     """Ankle angle [deg]."""
@@ -117,21 +125,40 @@ class StanceState:
     """Heel-off time [s], NaN before."""
     motor0: FloatArray
     """Motor torque at the trigger, start of the push-off ramp [N m]."""
+    span: FloatArray
+    """tau_lim - motor0, the rise of the push-off ramp [N m]."""
+    armed: NDArray[np.bool_]
+    """In rollover and not yet triggered (the cycles that can fire)."""
+    fsm: NDArray[np.int8]
+    """FSM state of the sample: 3 after the trigger, 2 in rollover, else 1; 0 (swing mode)
+    where the heel strike was missed."""
+    gains: ph.RockerGains
+    """Eq. 3.1 gains of the flat foot (`ankle_phases.RockerGains`), rebuilt at rollover."""
+    heel_rocker: bool = True
+    """Some cycle may still be in the heel rocker (False once none is: it stays so)."""
+    rolling_in: bool = True
+    """Some cycle may still enter rollover (False once every live one has: it stays so)."""
 
     @classmethod
-    def at_heel_strike(cls, theta_hs: FloatArray) -> StanceState:
-        n = theta_hs.shape[0]
+    def at_heel_strike(cls, su: StanceSetup) -> StanceState:
+        inputs = su.inputs
+        n = inputs.theta_hs.shape[0]
+        no = np.zeros(n, bool)
         return cls(
-            th=theta_hs.astype(float).copy(),
+            th=inputs.theta_hs.astype(float).copy(),
             om=np.zeros(n),
-            foot_flat=np.zeros(n, bool),
-            rollover=np.zeros(n, bool),
-            triggered=np.zeros(n, bool),
-            heel_off=np.zeros(n, bool),
-            at_target=np.zeros(n, bool),
+            foot_flat=no.copy(),
+            rollover=no.copy(),
+            triggered=no.copy(),
+            heel_off=no.copy(),
+            at_target=no.copy(),
             t_trig=np.full(n, np.nan),
             t_heel=np.full(n, np.nan),
             motor0=np.zeros(n),
+            span=inputs.tau_lim - np.zeros(n),
+            armed=no.copy(),
+            fsm=np.where(inputs.missed_hs, FSM_SWING, FSM_EARLY_STANCE).astype(np.int8),
+            gains=ph.RockerGains.of(no, inputs.d_plant, su.den_f_dors, su.den_f_plant, su.ctl),
         )
 
 
@@ -153,6 +180,30 @@ class StanceSetup:
     """Implicit denominator of FSM 1 on the flat foot, k_b + b_b / dt + k_plant + d_plant / dt."""
     c: float
     """dt (180 / pi) / I of the heel-off dynamics."""
+
+
+@dataclass(frozen=True)
+class StepMasks:
+    """Which cycles a step j stores and updates, as step counts per cycle (n,) (each mask is
+    ``j < count``, the counts found once from the time grid with the comparisons of a step)."""
+
+    write: NDArray[np.intp]
+    """Steps with t_j < t_stance (the sample is stance: stored)."""
+    live: NDArray[np.intp]
+    """write, and 0 for missed heel strikes (the cycles the phase steps and FSM update)."""
+    nxt: NDArray[np.intp]
+    """Steps with t_j < t_stance and t_j + dt < t_stance (the next sample's torque is stored)."""
+    hold: NDArray[np.intp]
+    """Indices of the cycles whose heel strike is missed."""
+
+    @classmethod
+    def of(cls, t_grid: FloatArray, su: StanceSetup) -> StepMasks:
+        """t_grid (n_steps,) [s] rises, and so does t_grid + dt: a count of the samples below
+        t_stance is the first step the comparison fails."""
+        write = np.searchsorted(t_grid, su.t_stance, side="left")
+        nxt = np.minimum(write, np.searchsorted(t_grid + su.dt, su.t_stance, side="left"))
+        hold = su.inputs.missed_hs
+        return cls(write, np.where(hold, 0, write), nxt, np.flatnonzero(hold))
 
 
 @dataclass
@@ -190,113 +241,123 @@ class Tiles:
 
 def stance_step(
     j: int,
-    t: float,
+    tn: float,
     st: StanceState,
     su: StanceSetup,
+    masks: StepMasks,
     terms: dict[str, FloatArray],
     r: int,
     tiles: Tiles,
 ) -> None:
-    """One stance step of every cycle, sample j (time t) to j + 1: the phase steps of
-    `ankle_phases`, the selection of each cycle's phase, the missed heel strike override, the
-    stored samples and the FSM transitions. Branches no stored cycle is in are skipped (their
-    values would be discarded: exact)."""
-    inputs, ctl, act, dt = su.inputs, su.ctl, su.act, su.dt
+    """One stance step of every cycle, sample j to j + 1 (time tn = t_j + dt [s]): the phase
+    steps of `ankle_phases`, the selection of each cycle's phase, the missed heel strike
+    override, the stored samples and the FSM transitions. Branches no live cycle is in are
+    skipped, and the branch results of cycles not in them are not used (exact)."""
+    inputs, ctl, dt = su.inputs, su.ctl, su.dt
     th, om = st.th, st.om
-    hold = inputs.missed_hs
-    write = t < su.t_stance
+    write = masks.write > j
+    live = masks.live > j
     np.copyto(tiles.th[r], th, where=write)
     np.copyto(tiles.om[r], om, where=write)
-    tn = t + dt
-    phi = terms["phi"][r]
-    n = th.shape[0]
-
-    # cycles whose step is stored and not overridden by a missed heel strike
-    live = write & ~hold
-    heel_rocker = bool((live & ~st.foot_flat).any())
-    if heel_rocker:
-        th_h, lands, tau_heel = ph.heel_rocker(
-            th, terms["m_heel"][r], inputs.d_plant, su.den_h, phi, st.foot_flat, ctl, dt
-        )
-    else:
-        th_h, lands, tau_heel = th, np.zeros(n, bool), th
-    flat = st.foot_flat | lands
-    th_f, tau_f, body_drive = ph.ankle_rocker(
-        th,
-        terms["body_drive0"][r],
-        st.rollover,
-        inputs.d_plant,
-        su.den_f_dors,
-        su.den_f_plant,
-        ctl,
-        su.body,
-        dt,
-    )
-    # the values every cycle outside push-off takes (what the selections below give them)
-    lifts = np.zeros(n, bool)
-    reach = np.zeros(n, bool)
-    free = np.zeros(n, bool)
-    new_th = np.where(flat, th_f, th_h)
-    new_tau = np.where(flat, tau_f, tau_heel)
-    new_om = (new_th - th) / dt
-    po = np.flatnonzero(live & st.triggered)
-    if po.size:
-        # push-off on its live cycles only: element by element the same operations as on all
-        # cycles (the others' results would be discarded), scattered back
-        cycles = ph.PushOffCycles(
-            th, om, terms["m_fore"][r], body_drive, terms["den_o"][r], st.motor0,
-            inputs.tau_lim, st.t_trig, flat, st.heel_off, st.at_target, th_h, tau_heel,
-        )  # fmt: skip
-        new_th[po], new_tau[po], new_om[po], lifts[po], reach[po], free[po] = ph.push_off(
-            tn, cycles.take(po), su.c, ctl, act, su.body, dt
-        )
-    new_th, new_om, new_tau = ph.missed_heel_strike(
-        hold, terms["th_hold"][r], terms["m_pass"][r], th, new_th, new_om, new_tau, dt
-    )
-    state = ph.fsm_state(st.triggered, st.rollover, hold)
-    np.copyto(tiles.state[r], state, where=write, casting="unsafe")
+    np.copyto(tiles.state[r], st.fsm, where=write)
     if j == 0:
-        tiles.torque[0, :] = np.where(hold, 0.0, ctl.k_plant * (th - ctl.theta_eq))
-    nxt = write & (tn < su.t_stance)
-    # the next sample's torque (n_stance_max < n_steps, so j + 1 is always a sample)
-    np.copyto(tiles.torque[r + 1], new_tau, where=nxt)
+        tiles.torque[0, :] = np.where(inputs.missed_hs, 0.0, ctl.k_plant * (th - ctl.theta_eq))
 
-    advance(
-        st, write & ~hold, write, tn, new_th, new_om, th_f, tau_f, lands, lifts, reach, free, su
+    th_f, tau_f, body_drive = ph.ankle_rocker(
+        th, terms["body_drive0"][r], st.gains, ctl, su.body, dt
     )
+    lands: NDArray[np.bool_] | None = None
+    if st.heel_rocker:
+        not_flat = ~st.foot_flat
+        if (live & not_flat).any():
+            th_h, lands, tau_heel = ph.heel_rocker(
+                th, terms["m_heel"][r], inputs.d_plant, su.den_h, terms["phi"][r], not_flat, ctl, dt
+            )
+            flat = st.foot_flat | lands
+            new_th = np.where(flat, th_f, th_h)
+            new_tau = np.where(flat, tau_f, tau_heel)
+        else:
+            st.heel_rocker = False
+    if lands is None:
+        # every live foot is flat; new_th / new_tau alias th_f / tau_f, whose push-off and
+        # missed heel strike entries advance never reads (those cycles cannot fire)
+        new_th, new_tau = th_f, tau_f
+    new_om = (new_th - th) / dt
+    push = None
+    po = live & st.triggered
+    if po.any():
+        cycles = ph.PushOffCycles(
+            po, th, om, terms["m_fore"][r], body_drive, terms["den_o"][r], st.motor0, st.span,
+            inputs.tau_lim, st.t_trig, st.heel_off, st.at_target,
+        )  # fmt: skip
+        th_p, tau_p, om_p, lifts, reach, free = ph.push_off(
+            tn, cycles, su.c, ctl, su.act, su.body, dt
+        )
+        np.copyto(new_th, th_p, where=po)
+        np.copyto(new_tau, tau_p, where=po)
+        np.copyto(new_om, om_p, where=po)
+        push = (lifts, reach, free)
+    if masks.hold.size:
+        ph.missed_heel_strike(
+            masks.hold, terms["th_hold"][r], terms["m_pass"][r], th, new_th, new_om, new_tau, dt
+        )
+    # the next sample's torque (n_stance_max < n_steps, so j + 1 is always a sample)
+    np.copyto(tiles.torque[r + 1], new_tau, where=masks.nxt > j)
+    advance(st, live, write, tn, new_th, new_om, th_f, tau_f, lands, push, su)
 
 
 def advance(
     st: StanceState,
-    upd: NDArray[np.bool_],
+    live: NDArray[np.bool_],
     write: NDArray[np.bool_],
     tn: float,
     new_th: FloatArray,
     new_om: FloatArray,
     th_f: FloatArray,
     tau_f: FloatArray,
-    lands: NDArray[np.bool_],
-    lifts: NDArray[np.bool_],
-    reach: NDArray[np.bool_],
-    free: NDArray[np.bool_],
+    lands: NDArray[np.bool_] | None,
+    push: tuple[NDArray[np.bool_], NDArray[np.bool_], NDArray[np.bool_]] | None,
     su: StanceSetup,
 ) -> None:
-    """The FSM transitions of a step, applied to the cycles still in stance (upd; missed heel
-    strikes excluded): foot flat when the forefoot lands; FSM 2 once the flat foot dorsiflexes
-    faster than the rollover onset velocity; FSM 3 when theta reaches theta_trig (the motor
-    ramp starts from the controller's active torque then, ``max(tau - tau_s, 0)``); heel off
-    and target reached as the push-off step found. The stored cycles (write) take the step."""
-    st.foot_flat |= upd & lands
-    st.rollover |= upd & st.foot_flat & (new_om > su.body.rollover_onset_velocity)
-    fire = upd & st.rollover & ~st.triggered & (new_th >= su.inputs.theta_trig)
-    st.motor0 = np.where(fire, np.clip(tau_f - ph.spring(th_f, su.act), 0.0, None), st.motor0)
-    st.t_trig = np.where(fire, tn, st.t_trig)
-    st.triggered |= fire
-    st.t_heel = np.where(upd & lifts & np.isnan(st.t_heel), tn, st.t_heel)
-    st.heel_off = np.where(upd, free, st.heel_off)
-    st.at_target |= upd & reach
-    st.th = np.where(write, new_th, st.th)
-    st.om = np.where(write, new_om, st.om)
+    """The FSM transitions of a step, applied to the cycles still in stance (live; missed heel
+    strikes excluded), all arrays (n,): foot flat when the forefoot lands (lands, None outside
+    the heel rocker); FSM 2 once the flat foot dorsiflexes faster than the rollover onset
+    velocity; FSM 3 when theta reaches theta_trig (the motor ramp starts from the controller's
+    active torque then, ``max(tau - tau_s, 0)``); heel off and target reached as the push-off
+    step found (push: lifts, reach, free; None without a cycle in push-off, when they are all
+    False). The stored cycles (write) take the step."""
+    if lands is not None:
+        st.foot_flat |= live & lands
+    if st.rolling_in:
+        enter = live & ~st.rollover
+        if enter.any():
+            enter &= st.foot_flat
+            enter &= new_om > su.body.rollover_onset_velocity
+            if enter.any():
+                st.rollover |= enter
+                st.armed |= enter
+                st.fsm[enter] = FSM_ROLLOVER
+                st.gains = ph.RockerGains.of(
+                    st.rollover, su.inputs.d_plant, su.den_f_dors, su.den_f_plant, su.ctl
+                )
+        else:
+            st.rolling_in = False
+    fire = st.armed & live
+    fire &= new_th >= su.inputs.theta_trig
+    if fire.any():
+        np.copyto(st.motor0, np.maximum(tau_f - ph.spring(th_f, su.act), 0.0), where=fire)
+        st.span = su.inputs.tau_lim - st.motor0
+        np.copyto(st.t_trig, tn, where=fire)
+        st.triggered |= fire
+        st.armed &= ~fire
+        st.fsm[fire] = FSM_PUSH_OFF
+    if push is not None:
+        lifts, reach, free = push
+        np.copyto(st.t_heel, tn, where=lifts & np.isnan(st.t_heel))
+        np.copyto(st.heel_off, free, where=live)
+        st.at_target |= reach
+    np.copyto(st.th, new_th, where=write)
+    np.copyto(st.om, new_om, where=write)
 
 
 def integrate_stance(
@@ -314,16 +375,17 @@ def integrate_stance(
     l_heel = body.l_heel if inputs.l_heel is None else inputs.l_heel
     l_heel_c = l_heel if np.ndim(l_heel) == 0 else np.asarray(l_heel)[None, :]
     phi0 = inputs.theta_hs - inputs.contact_angle
-    st = StanceState.at_heel_strike(inputs.theta_hs)
+    st = StanceState.at_heel_strike(su)
+    masks = StepMasks.of(t_grid, su)
     chunk = tiles.chunk
     terms: dict[str, FloatArray] = {}
-    for j in range(n_stance_max):
+    for j, t in enumerate(t_grid[:n_stance_max].tolist()):
         if j % chunk == 0:
             t_rows = t_grid[j : min(j + chunk, n_stance_max)][:, None]
             terms = drive_terms(t_rows, dt, inputs, shapes, body, su.t_stance, phi0, l_heel_c, su.c)
             if j > 0:
                 tiles.next_tile(j)
-        stance_step(j, t_grid[j], st, su, terms, j % chunk, tiles)
+        stance_step(j, t + dt, st, su, masks, terms, j % chunk, tiles)
     j_last_tile = (n_stance_max - 1) // chunk * chunk
     rows_left = n_stance_max - j_last_tile
     n_steps = tiles.theta.shape[1]

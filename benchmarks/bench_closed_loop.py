@@ -21,6 +21,7 @@ import warnings
 from pathlib import Path
 
 import numpy as np
+import yaml
 from threadpoolctl import threadpool_limits
 
 from elsa_hitl.evaluation.closed_loop import EpisodeSpec, run_episodes
@@ -40,6 +41,7 @@ from elsa_hitl.sim.cohort import make_cohort
 sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
 from tests.evaluation.fakes import FakeWorld
 
+ROOT = Path(__file__).resolve().parents[1]
 DEFAULT = ClosedLoopSettings()
 
 
@@ -51,15 +53,17 @@ def main() -> None:
     ap.add_argument("--workers", type=int, default=2)
     args = ap.parse_args()
     warnings.simplefilter("ignore")
-    settings = settings_from_params(
+    section = yaml.safe_load((ROOT / "params.yaml").read_text())["closed_loop"]
+    section.update(
         participants=args.participants,
         seeds=args.seeds,
         budget=args.budget,
         workers=args.workers,
-        thesis_opi_exploration=min(25, args.budget // 2),
-        iterated_opi_exploration=min(10, args.budget // 2),
-        iterated_opi_every=min(10, args.budget // 2),
+        thesis_opi_exploration=min(section["thesis_opi_exploration"], args.budget // 2),
+        iterated_opi_exploration=min(section["iterated_opi_exploration"], args.budget // 2),
+        iterated_opi_every=min(section["iterated_opi_every"], args.budget // 2),
     )
+    settings = settings_from_params(**section)
     members = make_cohort(settings.participants, settings.cohort_seed)
 
     with threadpool_limits(1):

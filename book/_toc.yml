@@ -31,6 +31,25 @@ parts:
       - file: executed/07_ablation_alpha
         title: "Ablation: Comfort/assistance balance alpha"
       - file: executed/08_retain
+  - caption: "Does it tune? Ground truth on a virtual cohort"
+    chapters:
+      - file: executed/10_cohort
+      - file: executed/11_closed_loop_thesis_opi
+        title: "Closed loop: thesis OPI"
+      - file: executed/11_closed_loop_iterated_opi
+        title: "Closed loop: iterated OPI"
+      - file: executed/11_closed_loop_gp_bo
+        title: "Closed loop: GP Bayesian optimisation"
+      - file: executed/11_closed_loop_cma_es
+        title: "Closed loop: CMA-ES"
+      - file: executed/11_closed_loop_random_search
+        title: "Closed loop: random search"
+      - file: executed/11_closed_loop_clinician_default
+        title: "Closed loop: clinician default"
+      - file: executed/11_closed_loop_oracle
+        title: "Closed loop: oracle (upper bound)"
+      - file: executed/12_dataset_size
+      - file: executed/13_compare
   - caption: Reproduction
     chapters:
       - file: executed/09_report

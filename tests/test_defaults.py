@@ -50,3 +50,9 @@ def test_virtual_config_overrides_only_what_it_is_given():
     assert other.protocol.n_blocks == 4 and other.seed == 3
     assert other.protocol.cycles_per_block == base.protocol.cycles_per_block
     assert dataclasses.replace(other, seed=base.seed, protocol=base.protocol) == base
+
+
+def test_closed_loop_section_mirrors_the_study_settings():
+    from elsa_hitl.evaluation.study import ClosedLoopSettings, settings_from_params
+
+    assert settings_from_params(**PARAMS["closed_loop"]) == ClosedLoopSettings()

@@ -58,7 +58,12 @@ def test_parameters_reach_papermill_unexpanded_by_the_shell():
         for quote, ref in re.findall(r"(['\"]?)\$\{([\w.]+)\}", cmd):
             section, _, key = ref.partition(".")
             value = params.get(section, {}).get(key) if key else None
-            if isinstance(value, str) or ref == "item":
+            # a foreach over params may carry any text; a literal list in dvc.yaml is checked
+            # here to hold identifiers only
+            from_params = isinstance(stage.get("foreach"), str)
+            if ref == "item" and not from_params:
+                assert all(re.fullmatch(r"\w+", str(i)) for i in stage["foreach"]), name
+            elif isinstance(value, str) or ref == "item":
                 assert quote == "'", f"dvc.yaml stage {name!r}: ${{{ref}}} is not single-quoted"
     echoed = subprocess.run(
         ["bash", "-c", "printf %s '/data/lab$1/P03'"], capture_output=True, text=True, check=True

@@ -20,6 +20,22 @@ from tests.conftest import ROOT
 
 pytestmark = pytest.mark.pipeline
 
+SMALL_STUDY = {
+    "participants": 3,
+    "seeds": 1,
+    "budget": 20,
+    "thesis_opi_exploration": 10,
+    "iterated_opi_exploration": 6,
+    "iterated_opi_every": 5,
+    "dataset_sizes": "10,15",
+    "dataset_deployed": 3,
+    "n_boot": 200,
+}
+"""The closed-loop study of the DAG test: 3 participants x 1 seed x 20 blocks (the default study
+runs under `make all`; its committed metrics are not compared here)."""
+
+STUDY_METRICS = "data/metrics/closed_loop.json"
+
 SKIP = ("data/", "book/executed/", "book/_build/", ".dvc/", "dvc.lock", ".dvcignore")
 """Stage outputs and DVC state: the scratch copy starts like a fresh clone before `dvc init`."""
 
@@ -51,6 +67,9 @@ def project(tmp_path_factory):
         dst = proj / name
         dst.parent.mkdir(parents=True, exist_ok=True)
         shutil.copy(ROOT / name, dst)
+    params = yaml.safe_load((proj / "params.yaml").read_text())
+    params["closed_loop"].update(SMALL_STUDY)
+    (proj / "params.yaml").write_text(yaml.safe_dump(params, sort_keys=False))
     env = dict(os.environ)
     env["ELSA_HITL_ROOT"] = str(proj)
     env["PATH"] = f"{Path(sys.executable).parent}{os.pathsep}{env['PATH']}"
@@ -79,6 +98,11 @@ def test_repro_builds_the_book(project):
         "ablate@gamma",
         "ablate@R_a_per_dim_scale",
         "retain",
+        "cohort",
+        "closed_loop@thesis_opi",
+        "closed_loop@oracle",
+        "dataset_size",
+        "compare",
         "book",
     ):
         assert f"Running stage '{stage}'" in first
@@ -93,6 +117,10 @@ def test_repro_builds_the_book(project):
         "06_validate",
         "07_ablation_lambda_reg",
         "08_retain",
+        "10_cohort",
+        "11_closed_loop_gp_bo",
+        "12_dataset_size",
+        "13_compare",
     ):
         assert (html / "executed" / f"{page}.html").is_file()
     assert "Figure 5.1" in (html / "executed" / "02_extract_features.html").read_text()
@@ -113,6 +141,30 @@ def test_repro_builds_the_book(project):
     train_page = (html / "executed" / "05_train.html").read_text()
     for fig in ("Figure 8.1", "Figure 8.2", "Figure 8.3", "Figure B.1", "Figure B.2"):
         assert fig in train_page
+
+
+def test_closed_loop_study_runs_in_the_dag(project):
+    """The small study: every participant's optimum, every strategy's episodes, the oracle at
+    zero regret, the learning curve over both K, and a headline sentence in the metrics."""
+    import pandas as pd
+
+    proj = project[0]
+    study = proj / "data" / "closed_loop"
+    optima = pd.read_csv(study / "cohort" / "optima.csv")
+    assert len(optima) == SMALL_STUDY["participants"]
+    for name in ("thesis_opi", "iterated_opi", "gp_bo", "cma_es", "random_search", "oracle"):
+        episodes = pd.read_parquet(study / "runs" / name / "episodes.parquet")
+        assert len(episodes) == SMALL_STUDY["participants"] * SMALL_STUDY["seeds"]
+        assert episodes["final_regret"].between(0, 1).all()
+        if name == "oracle":
+            assert (episodes["final_regret"] < 1e-9).all()  # p* read back from optima.csv
+    curve = pd.read_csv(study / "dataset_size" / "curve.csv")
+    assert sorted(curve["K"]) == [10, 15]
+    metrics = json.loads((proj / STUDY_METRICS).read_text())
+    assert "thesis OPI" in metrics["headline"] and metrics["oracle.final_regret_median"] == 0
+    first_clause = metrics["headline"].split(";")[0]
+    for page in ("13_compare.html", "../intro.html"):
+        assert first_clause in (proj / "book" / "_build" / "html" / "executed" / page).read_text()
 
 
 def test_executed_notebooks_have_no_errors_or_timestamps(project):
@@ -198,8 +250,8 @@ def test_tracked_outputs_equal_the_committed_files(project):
     ).stdout.split()
     assert len(tracked) >= 10
     for name in tracked:
-        if name.endswith(".gitignore"):
-            continue
+        if name.endswith(".gitignore") or name == STUDY_METRICS:
+            continue  # the DAG test runs a smaller study than the committed one
         ours, committed = (proj / name).read_text(), (ROOT / name).read_text()
         if Path(name).name.startswith("baseline"):
             assert ours == committed, f"{name} differs from the committed file"

@@ -1,4 +1,4 @@
-"""Notebooks 10-13 mirror the closed_loop section, and dvc_closed_loop.yaml passes all of it."""
+"""Notebooks 10-13 mirror the closed_loop section, and their dvc.yaml stages pass all of it."""
 
 from __future__ import annotations
 
@@ -24,9 +24,10 @@ def test_parameters_cell_mirrors_the_closed_loop_section(name: str) -> None:
 
 def test_every_stage_passes_every_key() -> None:
     section = yaml.safe_load((ROOT / "params.yaml").read_text())["closed_loop"]
-    stages = yaml.safe_load((ROOT / "dvc_closed_loop.yaml").read_text())["stages"]
-    assert set(stages) == {"cohort", "closed_loop", "dataset_size", "compare"}
-    for stage in stages.values():
+    stages = yaml.safe_load((ROOT / "dvc.yaml").read_text())["stages"]
+    study = {"cohort", "closed_loop", "dataset_size", "compare"}
+    assert study <= set(stages)
+    for stage in (stages[name] for name in study):
         body = stage.get("do", stage)
         passed = set(re.findall(r"-p (\w+) ", body["cmd"])) - {"strategy"}
         assert passed == set(section)

@@ -8,6 +8,7 @@ from pathlib import Path
 
 import pandas as pd
 import pytest
+import yaml
 from matplotlib.figure import Figure
 
 from elsa_hitl.figures.closed_loop import (
@@ -19,9 +20,11 @@ from elsa_hitl.figures.closed_loop import (
 from elsa_hitl.stages import closed_loop as stage
 from elsa_hitl.stages import dataset_size as ds_stage
 from elsa_hitl.stages.compare import run_compare
+from tests.conftest import ROOT
 from tests.evaluation.fakes import FakeWorld
 
-SECTION = dict(
+SECTION = yaml.safe_load((ROOT / "params.yaml").read_text())["closed_loop"]
+SECTION.update(
     participants=2,
     seeds=1,
     budget=10,
@@ -65,6 +68,8 @@ def test_compare_reads_every_run_and_states_a_headline(project: Path) -> None:
     assert "thesis OPI" in res.headline or "thesis opi" in res.headline
     metrics = json.loads((project / "data" / "metrics" / "closed_loop.json").read_text())
     assert metrics["headline"] == res.headline
+    landing = (project / "data" / "closed_loop" / "compare" / "headline.md").read_text()
+    assert res.headline in landing and "2 simulated participants x 1 seeds" in landing
     for fig in (fig_regret_curves(res.traces), fig_final_regret(res.episodes)):
         assert isinstance(fig, Figure)
 

@@ -5,6 +5,8 @@ from __future__ import annotations
 import dataclasses
 
 import pandas as pd
+import pytest
+import yaml
 
 from elsa_hitl.evaluation.strategies import StrategySettings
 from elsa_hitl.evaluation.strategies.opi import OPIStrategySettings
@@ -15,7 +17,10 @@ from elsa_hitl.evaluation.study import (
     run_study,
     settings_from_params,
 )
+from tests.conftest import ROOT
 from tests.evaluation.fakes import FakeWorld
+
+SECTION = yaml.safe_load((ROOT / "params.yaml").read_text())["closed_loop"]
 
 TINY = ClosedLoopSettings(
     participants=2,
@@ -56,15 +61,20 @@ def test_same_numbers_with_one_and_two_workers_and_without_dask() -> None:
 
 
 def test_settings_refuse_an_exploration_that_fills_the_budget() -> None:
-    import pytest
-
     with pytest.raises(ValueError, match="thesis_opi_exploration"):
-        settings_from_params(budget=20, thesis_opi_exploration=25)
+        settings_from_params(**{**SECTION, "budget": 20, "thesis_opi_exploration": 25})
+
+
+def test_settings_require_every_field_of_the_section() -> None:
+    partial = {k: v for k, v in SECTION.items() if k != "budget"}
+    with pytest.raises(TypeError, match="budget"):
+        settings_from_params(**partial)
 
 
 def test_settings_from_params_mirror_the_section() -> None:
     s = settings_from_params(
-        participants=3, dataset_sizes="10,20", thesis_opi_exploration=12, opi={"gamma": 0.8}
+        **{**SECTION, "participants": 3, "dataset_sizes": "10,20", "thesis_opi_exploration": 12},
+        opi={"gamma": 0.8},
     )
     assert s.participants == 3 and s.dataset_sizes == (10, 20)
     assert s.strategies.thesis_opi.exploration == 12
@@ -75,7 +85,7 @@ def test_settings_from_params_mirror_the_section() -> None:
 def test_thesis_opi_is_the_thesis_baseline_unchanged() -> None:
     from elsa_hitl.learn.config import OPIConfig
 
-    s = settings_from_params()
+    s = settings_from_params(**SECTION)
     assert s.strategies.thesis_opi.config == OPIConfig()
     assert s.strategies.thesis_opi.every == 0  # trained once, after the protocol blocks
     assert s.strategies.iterated_opi.config == OPIConfig()

@@ -85,35 +85,40 @@ class ClosedLoopSettings:
 
 
 def settings_from_params(
-    participants: int = 20,
-    seeds: int = 3,
-    budget: int = 50,
-    cohort_seed: int = 20260101,
-    seed: int = 20261214,
-    threshold: float = 0.05,
-    lambda_h: float = 0.5,
-    alpha: float = 0.5,
-    feature_weights: str = "uniform",
-    thesis_opi_exploration: int = 25,
-    iterated_opi_exploration: int = 10,
-    iterated_opi_every: int = 10,
-    gp_bo_initial: int = 5,
-    gp_bo_xi: float = 0.01,
-    gp_bo_candidates: int = 3000,
-    cma_sigma0: float = 0.3,
-    cma_popsize: int = 0,
-    dataset_sizes: str = "10,15,25,52,100,200",
-    dataset_deployed: int = 10,
-    dataset_seeds: int = 1,
-    interval: float = 0.9,
-    n_boot: int = 2000,
-    scheduler: str = "",
-    workers: int = 2,
-    chunk: int = 10,
+    *,
+    participants: int,
+    seeds: int,
+    budget: int,
+    cohort_seed: int,
+    seed: int,
+    threshold: float,
+    lambda_h: float,
+    alpha: float,
+    feature_weights: str,
+    thesis_opi_exploration: int,
+    iterated_opi_exploration: int,
+    iterated_opi_every: int,
+    gp_bo_initial: int,
+    gp_bo_xi: float,
+    gp_bo_candidates: int,
+    cma_sigma0: float,
+    cma_popsize: int,
+    dataset_sizes: str,
+    dataset_deployed: int,
+    dataset_seeds: int,
+    interval: float,
+    n_boot: int,
+    scheduler: str,
+    workers: int,
+    chunk: int,
     opi: dict[str, Any] | None = None,
 ) -> ClosedLoopSettings:
-    """ClosedLoopSettings from the flat `closed_loop` section; `opi` is the `train` section
-    (the thesis baseline OPI configuration both OPI strategies use, unchanged)."""
+    """ClosedLoopSettings from the flat `closed_loop` section of params.yaml, every field
+    required (the defaults live in `ClosedLoopSettings` and the strategies' settings, which
+    params.yaml mirrors: tests/test_defaults.py). `opi` overrides fields of the thesis
+    baseline OPI configuration both OPI strategies use (default: `OPIConfig()` unchanged, the
+    Table 7.1 baseline that the train section mirrors); a whole `train` section is parsed like
+    the train stage's."""
     for name, k in (
         ("thesis_opi_exploration", thesis_opi_exploration),
         ("iterated_opi_exploration", iterated_opi_exploration),

@@ -9,9 +9,10 @@ Prints, side by side in one run, blocks per second of
   (same physics, variability, noise, corruption and ratings; each block exactly as alone),
 * the environment `walk_many` (simulation + the pipeline's feature extraction), and
 * the truth oracle (noise-free J evaluations per second), and
-* seconds per block of `simulate_blocks` at B = 10 and B = 40 of the commit before the exact
-  block-simulator speed-ups (BLOCKS_BASELINE) and of this tree, on identical inputs (a
-  20-member cohort, one thread, best of REPEATS), each in a subprocess, and their ratio.
+* seconds per block of `simulate_blocks` at each B of BLOCK_BATCHES (10, 40, 60) of the
+  commit before the exact block-simulator speed-ups (BLOCKS_BASELINE), of the first round of
+  them (BLOCKS_ROUND1) and of this tree, on identical inputs (a 20-member cohort, one thread,
+  best of REPEATS), each in a subprocess, and the ratios of this tree to both.
 Usage: python benchmarks/bench_environment.py [batch] [old_blocks]
 """
 
@@ -33,7 +34,8 @@ from elsa_hitl.sim.truth import RewardConfig, box_grid, objective
 
 BASELINE = "a724e5d"
 BLOCKS_BASELINE = "aad147f"
-BLOCK_BATCHES = (10, 40)
+BLOCKS_ROUND1 = "6f82f5b"
+BLOCK_BATCHES = (10, 40, 60)
 REPEATS = 3
 _BLOCKS_SCRIPT = """
 import time
@@ -101,12 +103,14 @@ def baseline(n_blocks: int) -> tuple[float, float] | None:
     return None if out is None else (out[0], out[1])
 
 
-def block_seconds() -> tuple[list[float], list[float]] | None:
-    """s/block of simulate_blocks at each of BLOCK_BATCHES: (BLOCKS_BASELINE, this tree)."""
+def block_seconds() -> tuple[list[float], list[float], list[float]] | None:
+    """s/block of simulate_blocks at each of BLOCK_BATCHES: (BLOCKS_BASELINE, BLOCKS_ROUND1,
+    this tree), or None without git."""
     script = _BLOCKS_SCRIPT.format(batches=BLOCK_BATCHES, repeats=REPEATS)
     old = _run_at(BLOCKS_BASELINE, script)
+    round1 = _run_at(BLOCKS_ROUND1, script)
     new = _run_at(None, script)
-    return None if old is None or new is None else (old, new)
+    return None if old is None or round1 is None or new is None else (old, round1, new)
 
 
 def main(batch: int, old_blocks: int) -> None:
@@ -159,10 +163,14 @@ def main(batch: int, old_blocks: int) -> None:
     blocks = block_seconds()
     if blocks is not None:
         print(
-            f"{'simulate_blocks s/block':38s}{BLOCKS_BASELINE:>10s}{'this tree':>10s}{'ratio':>14s}"
+            f"{'simulate_blocks s/block':38s}{BLOCKS_BASELINE:>10s}{BLOCKS_ROUND1:>10s}"
+            f"{'this tree':>10s}{'ratio ' + BLOCKS_BASELINE:>15s}{'ratio ' + BLOCKS_ROUND1:>15s}"
         )
-        for b, t_old, t_new in zip(BLOCK_BATCHES, *blocks, strict=True):
-            print(f"{f'  batch {b}':38s}{t_old:10.4f}{t_new:10.4f}{t_old / t_new:13.2f}x")
+        for b, t_old, t_r1, t_new in zip(BLOCK_BATCHES, *blocks, strict=True):
+            print(
+                f"{f'  batch {b}':38s}{t_old:10.4f}{t_r1:10.4f}{t_new:10.4f}"
+                f"{t_old / t_new:14.2f}x{t_r1 / t_new:14.2f}x"
+            )
 
 
 if __name__ == "__main__":

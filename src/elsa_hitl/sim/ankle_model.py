@@ -124,8 +124,10 @@ class CycleInputs:
 class CycleTrajectories:
     """Noise-free simulated cycles on the local grid t = j * dt from heel strike.
 
-    Arrays of shape (n_cycles, n_steps); samples past a cycle's stride time are padding
-    (the value of the last sample). Event times are of shape (n_cycles,), NaN when absent.
+    Arrays of shape (n_cycles, n_steps); samples past a cycle's stride time are padding (the
+    swing continued: the angle held, zero velocity, the released torque), or zeros from the
+    cycle's n_cols on (`simulate_cycles`). Event times are of shape (n_cycles,), NaN when
+    absent.
     """
 
     dt: float
@@ -156,6 +158,7 @@ def simulate_cycles(
     actuator: Actuator,
     body: BodyModel,
     dt: float = 1e-3,
+    n_cols: NDArray[np.intp] | None = None,
 ) -> CycleTrajectories:
     """Integrate every cycle from heel strike to the next heel strike.
 
@@ -163,9 +166,18 @@ def simulate_cycles(
     (`ankle_stance.integrate_stance`, the phase steps in `ankle_phases`); swing is a
     minimum-jerk position trajectory (`ankle_phases.swing`). Returns noise-free trajectories
     and true events.
+
+    n_cols (n_cycles,): how many samples of each cycle the caller keeps (cycles of several
+    sets integrated in one call keep their own set's step count, `cycles._integrate`); the
+    swing of cycle i is then computed on its first n_cols[i] samples only and the rest of its
+    row stays zero. Each n_cols[i] must cover the cycle's stride plus two steps, the length a
+    call of its own would give, i.e. at least ``ceil(stride_s[i] / dt) + 2``; the events do
+    not depend on it. None: every cycle fills the whole grid.
     """
     n = inputs.stride_s.shape[0]
     n_steps = int(np.ceil(inputs.stride_s.max() / dt)) + 2
+    if n_cols is not None and np.any(n_cols < np.ceil(inputs.stride_s / dt) + 2):
+        raise ValueError("n_cols must cover each cycle's stride plus two steps")
     t_grid = np.asarray(np.arange(n_steps) * dt, dtype=np.float64)
     t_stance = inputs.stride_s * inputs.stance_frac
     ctl, bod = controller, body
@@ -191,7 +203,7 @@ def simulate_cycles(
         su, shapes, t_grid, ankle_stance.Tiles(theta, omega, tau, fsm, chunk=64)
     )
     t_mpa = ph.max_plantarflexion_time(theta, t_grid, st.t_trig, t_stance)
-    ph.swing(theta, omega, tau, fsm, t_grid, t_stance, st.th, st.om, inputs, ctl, bod, dt)
+    ph.swing(theta, omega, tau, fsm, t_grid, t_stance, st.th, st.om, inputs, ctl, bod, dt, n_cols)
     t_po_end = ph.push_off_end(omega, tau, t_grid, st.t_trig, t_stance, ctl, dt)
     no_event = inputs.missed_hs
     return CycleTrajectories(

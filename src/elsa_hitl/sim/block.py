@@ -47,6 +47,14 @@ def _sample_block(
     return out[0], out[1], out[2], fsm
 
 
+def _int8_with_na(values: FloatArray) -> pd.api.extensions.ExtensionArray:
+    """FSM states 0-3 as floats, NaN where missing (n,) -> a nullable Int8 array, as
+    ``pd.array(values, dtype="Int8")`` makes it (NaN masked, 1 stored under the mask), without
+    its checks that the floats are integers (they are)."""
+    missing = np.isnan(values)
+    return pd.arrays.IntegerArray(np.where(missing, 1, values).astype(np.int8), missing)
+
+
 @dataclass(frozen=True)
 class _BlockPlan:
     """The random draws of one block made before its cycles are integrated."""
@@ -124,9 +132,10 @@ def _finish_block(
             "t_s": t_block,
             "ankle_angle_deg": np.round(theta, 4),
             "ankle_torque_nm": np.round(tau, 3),
-            "fsm_state": pd.array(fsm, dtype="Int8"),
+            "fsm_state": _int8_with_na(fsm),
             "ankle_velocity_dps": np.round(omega, 2),
-        }
+        },
+        copy=False,  # the columns are fresh arrays of this table alone
     )
     sel = slice(1, n_c + 1)
     cols: dict[str, Any] = {"block": np.full(n_c, k, dtype=np.int64), "cycle": np.arange(n_c)}
@@ -144,7 +153,7 @@ def _finish_block(
     cols["corruption"] = kinds[sel]
     # the stride before a missed heel strike loses its end event too
     cols["next_hs_missed"] = np.r_[kinds[2 : n_c + 2] == "missed_hs"]
-    c = pd.DataFrame(cols)
+    c = pd.DataFrame(cols, copy=False)
     # felt gait: mean over the rated cycles that had a heel strike
     r = prot.rated_cycles
     rated = slice(n_c - r, n_c) if 0 < r <= n_c else slice(0, n_c)  # as iloc[-r:]

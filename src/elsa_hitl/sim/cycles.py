@@ -143,7 +143,9 @@ def _integrate(
     Sets that share the device (controller, actuator) and body model up to the heel lever are
     integrated in one vectorised call (the heel lever travels per cycle), in chunks of at most
     `max_cycles` cycles. Each set's rows are cut to its own step count, so every number equals
-    the one of a separate call (the integration is elementwise over cycles).
+    the one of a separate call (the integration is elementwise over cycles); the swing of a
+    set's cycles is computed on that step count only (`simulate_cycles` n_cols), not on the
+    columns of the call's longest stride, which the cut drops.
     """
     dt = 1e-3
     out: list[CycleTrajectories | None] = [None] * len(inputs)
@@ -171,11 +173,14 @@ def _integrate(
         for ids in chunks:
             c0 = cfgs[ids[0]]
             both = _concat_inputs([inputs[i] for i in ids], [cfgs[i].body.l_heel for i in ids])
-            traj = simulate_cycles(both, shapes, c0.controller, c0.actuator, c0.body, dt=dt)
+            steps = [int(np.ceil(inputs[i].stride_s.max() / dt)) + 2 for i in ids]
+            sizes = [inputs[i].stride_s.shape[0] for i in ids]
+            n_cols = np.repeat(np.asarray(steps, dtype=np.intp), sizes)
+            traj = simulate_cycles(
+                both, shapes, c0.controller, c0.actuator, c0.body, dt=dt, n_cols=n_cols
+            )
             row = 0
-            for i in ids:
-                n = inputs[i].stride_s.shape[0]
-                n_steps = int(np.ceil(inputs[i].stride_s.max() / dt)) + 2
+            for i, n, n_steps in zip(ids, sizes, steps, strict=True):
                 out[i] = _slice_traj(traj, slice(row, row + n), n_steps)
                 row += n
     return [t for t in out if t is not None]

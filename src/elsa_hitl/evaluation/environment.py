@@ -27,6 +27,7 @@ parameters (see `simulate_block`).
 from __future__ import annotations
 
 import dataclasses
+import functools
 from dataclasses import dataclass
 from pathlib import Path
 
@@ -105,20 +106,41 @@ def _config(participant: Participant) -> VirtualParticipantConfig:
 
 def contract_frame(table: pd.DataFrame) -> pd.DataFrame:
     """A simulated block table as `rawdata.read_raw` returns it after `write_raw`: the written
-    decimals (negative zero becomes zero), float64 signals and an Int8 state channel."""
-    out = table.copy()
-    for name, dec in CONTRACT_DECIMALS.items():
-        if name in out.columns:
-            out[name] = out[name].astype(float).round(dec) + 0.0
-    out["fsm_state"] = out["fsm_state"].astype("Int8")
-    return out
+    decimals (negative zero becomes zero), float64 signals and an Int8 state channel; the
+    columns and index of `table`."""
+    fsm = table["fsm_state"].astype("Int8")
+    columns: dict[str, object] = {}
+    for name in table.columns:
+        if name in CONTRACT_DECIMALS:
+            values = table[name].to_numpy(dtype=float)
+            columns[name] = np.round(values, CONTRACT_DECIMALS[name]) + 0.0
+        else:
+            columns[name] = fsm if name == "fsm_state" else table[name]
+    return pd.DataFrame(columns, index=table.index)
 
 
 def participant_reference_values(participant: Participant) -> FloatArray:
-    """f_ref (6,) of the participant: bundled references at its nominal stride, mass, speed."""
+    """f_ref (6,) of the participant: bundled references at its nominal stride [s], mass [kg]
+    and speed [km/h] (computed once per such triple; a fresh array on every call)."""
     g = _config(participant).gait
-    ref = participant_references(bundled_references(), g.stride_s, g.mass_kg, g.speed_kmh)
-    return np.asarray(ref.set_index("feature").loc[list(FEATURES), "value"], dtype=float)
+    return np.array(_reference_values(g.stride_s, g.mass_kg, g.speed_kmh), dtype=float)
+
+
+@functools.lru_cache(maxsize=1024)
+def _reference_values(stride_s: float, mass_kg: float, speed_kmh: float) -> tuple[float, ...]:
+    """f1..f6 of the bundled references at a stride [s], mass [kg] and speed [km/h]; keyed by
+    exactly the values they depend on (the bundled table is a fixed package resource)."""
+    ref = participant_references(bundled_references(), stride_s, mass_kg, speed_kmh)
+    values = np.asarray(ref.set_index("feature").loc[list(FEATURES), "value"], dtype=float)
+    return tuple(float(v) for v in values)
+
+
+@functools.lru_cache(maxsize=1024)
+def _scales(cfg: VirtualParticipantConfig) -> TruthScales:
+    """`truth_scales` of a participant, once per configuration. Configurations are frozen
+    dataclasses, hashed and compared by value, so a different configuration is a different
+    key; TruthScales is frozen, so the shared value cannot be changed by a caller."""
+    return truth_scales(cfg)
 
 
 def raw_block(
@@ -159,8 +181,10 @@ def measure(
     raw = raw_block(participant, sim, block)
     cycles = extract_participant(raw, settings or ExtractSettings(), progress=False)
     ref = participant_reference_values(cfg)
-    valid = cycles[cycles["valid"]]
-    states = valid[list(FEATURES)].to_numpy(dtype=float) - ref[None, :]
+    # the valid rows of the (n_cycles, 6) features, in the column-major layout pandas gives
+    features = cycles[list(FEATURES)].to_numpy(dtype=float)
+    valid = np.asfortranarray(features[cycles["valid"].to_numpy(dtype=bool)])
+    states = valid - ref[None, :]
     return WalkedBlock(
         participant=cfg.participant_id,
         parameters=np.asarray(sim.parameters, dtype=float).copy(),
@@ -169,7 +193,7 @@ def measure(
         comfort=float(sim.comfort),
         assistance=float(sim.assistance),
         references=ref,
-        scales=truth_scales(cfg),
+        scales=_scales(cfg),
     )
 
 

@@ -28,12 +28,14 @@ samples stay empty.
 
 from __future__ import annotations
 
+import bisect
+import functools
 from dataclasses import dataclass
 
 import numpy as np
 import pandas as pd
 from numpy.typing import NDArray
-from scipy.signal import butter, savgol_filter, sosfiltfilt
+from scipy.signal import butter, savgol_filter, sosfilt, sosfilt_zi
 
 from elsa_hitl.device import FSM_PUSH_OFF, fsm_heel_strike_indices
 
@@ -73,19 +75,74 @@ class EventSettings:
     """Share of loading onsets the state channel must confirm to be used at all [-]."""
 
 
+@functools.lru_cache(maxsize=64)
+def _butterworth(order: int, cutoff: float, fs: float) -> tuple[FloatArray, FloatArray]:
+    """Low-pass Butterworth sections, shape (n_sections, 6), and their step-response initial
+    conditions `sosfilt_zi`, shape (n_sections, 2), designed once per (order, cutoff [Hz],
+    fs [Hz]). Shared by every caller: never modify them (zi is read-only; sos cannot be, as
+    scipy's sosfilt takes a writable buffer)."""
+    sos = np.asarray(butter(order, cutoff, btype="low", fs=fs, output="sos"), dtype=float)
+    zi = np.asarray(sosfilt_zi(sos), dtype=float)
+    zi.setflags(write=False)
+    return sos, zi
+
+
+def _sosfiltfilt(sos: FloatArray, zi: FloatArray, x: FloatArray) -> FloatArray:
+    """`scipy.signal.sosfiltfilt(sos, x)` along the last axis of a finite x (..., n) with its
+    defaults (odd extension by 3 x the number of taps, the sections started in steady state):
+    the same operations in the same order, each row as alone, with the initial conditions
+    `zi` (n_sections, 2) given instead of recomputed on every call. n must exceed the padding.
+    """
+    ntaps = 2 * sos.shape[0] + 1
+    ntaps -= min(int((sos[:, 2] == 0).sum()), int((sos[:, 5] == 0).sum()))
+    edge = 3 * ntaps
+    ext = np.concatenate(
+        (
+            2 * x[..., 0:1] - x[..., edge:0:-1],
+            x,
+            2 * x[..., -1:] - x[..., -2 : -(edge + 2) : -1],
+        ),
+        axis=-1,
+    )
+    zi_rows = zi.reshape((zi.shape[0],) + (1,) * (x.ndim - 1) + (2,))
+    y, _ = sosfilt(sos, ext, zi=zi_rows * ext[..., 0:1])
+    y, _ = sosfilt(sos, y[..., ::-1], zi=zi_rows * y[..., -1:])
+    return np.asarray(y[..., ::-1][..., edge:-edge], dtype=float)
+
+
+def _runs(mask: NDArray[np.bool_]) -> list[tuple[int, int]]:
+    """(start, stop) sample indices of each run of True in mask (n,), in order."""
+    change = (np.flatnonzero(mask[1:] != mask[:-1]) + 1).tolist()
+    edges = ([0] if mask.size and mask[0] else []) + change
+    if mask.size and mask[-1]:
+        edges.append(mask.size)
+    return list(zip(edges[::2], edges[1::2], strict=True))
+
+
 def lowpass(x: FloatArray, fs: float, cutoff: float, order: int) -> FloatArray:
     """Zero-phase Butterworth low-pass of x (n,), filtered over each run of finite samples.
 
-    Runs shorter than the filter's padding are left unfiltered; NaN samples stay NaN.
+    fs and cutoff in Hz. Runs shorter than the filter's padding are left unfiltered; NaN
+    samples stay NaN. The filter is designed once per (order, cutoff, fs).
     """
-    sos = butter(order, cutoff, btype="low", fs=fs, output="sos")
-    out = np.full_like(x, np.nan, dtype=float)
+    out: FloatArray = lowpass_rows(x[None, :], fs, cutoff, order)[0]
+    return out
+
+
+def lowpass_rows(x: FloatArray, fs: float, cutoff: float, order: int) -> FloatArray:
+    """`lowpass` of each row of x (k, n), shape (k, n), bit-identical to filtering the rows
+    one by one; rows that share their empty samples are filtered together (one call per run).
+    """
+    sos, zi = _butterworth(order, cutoff, fs)
+    out = np.full(x.shape, np.nan)
     finite = np.isfinite(x)
-    edges = np.flatnonzero(np.diff(np.concatenate([[0], finite.astype(np.int8), [0]])))
     pad = 3 * (2 * sos.shape[0] + 1)
-    for start, stop in zip(edges[::2], edges[1::2], strict=True):
-        seg = x[start:stop]
-        out[start:stop] = sosfiltfilt(sos, seg) if seg.size > pad else seg
+    same = bool((finite == finite[:1]).all())
+    groups = [np.arange(x.shape[0])] if same else [np.array([i]) for i in range(x.shape[0])]
+    for rows in groups:
+        for start, stop in _runs(finite[rows[0]]):
+            seg = x[rows, start:stop]
+            out[rows, start:stop] = _sosfiltfilt(sos, zi, seg) if seg.shape[1] > pad else seg
     return out
 
 
@@ -98,35 +155,45 @@ def velocity_from_angle(angle_f: FloatArray, fs: float, window_s: float = 0.03) 
     return np.asarray(vel, dtype=float)
 
 
+def sample_rate(t: FloatArray) -> float:
+    """The sample rate [Hz] of a time axis t (n,) [s]: one over the median sample step."""
+    return 1.0 / float(np.median(np.diff(t)))
+
+
 def loaded_periods(
-    t: FloatArray, torque_f: FloatArray, settings: EventSettings
+    t: FloatArray, torque_f: FloatArray, settings: EventSettings, fs: float | None = None
 ) -> list[tuple[int, int]]:
-    """(start, stop) sample indices of stance periods from the torque loading signature."""
-    fs = 1.0 / float(np.median(np.diff(t)))
+    """(start, stop) sample indices of stance periods from the torque loading signature;
+    fs [Hz] is `sample_rate(t)` (computed when not given)."""
+    fs = sample_rate(t) if fs is None else fs
     loaded = np.abs(np.nan_to_num(torque_f, nan=0.0)) > settings.load_threshold_nm
+    finite = np.isfinite(torque_f)
+    empty_at = np.flatnonzero(~finite).tolist()  # increasing
     # bridge short unloaded gaps (the rollover zero crossing), never across empty samples
-    edges = np.flatnonzero(np.diff(np.concatenate([[0], loaded.astype(np.int8), [0]])))
-    runs = list(zip(edges[::2], edges[1::2], strict=True))
+    runs = _runs(loaded)
     merged: list[list[int]] = []
     bridge = int(settings.bridge_s * fs)
     for start, stop in runs:
         gap_ok = merged and start - merged[-1][1] <= bridge
-        if gap_ok and np.isfinite(torque_f[merged[-1][1] : start]).all():
+        # no empty sample in the gap [previous stop, start)
+        if gap_ok and bisect.bisect_left(empty_at, merged[-1][1]) == bisect.bisect_left(
+            empty_at, start
+        ):
             merged[-1][1] = stop
         else:
-            merged.append([int(start), int(stop)])
+            merged.append([start, stop])
     min_len = int(settings.min_stance_s * fs)
+    # refine each onset backwards to where |torque| left the swing level: to just after the
+    # last earlier sample that is empty or quiet (0 when there is none)
+    quiet = 0.5 * settings.load_threshold_nm
+    halt_at = np.flatnonzero(~(finite & (np.abs(torque_f) > quiet))).tolist()  # increasing
     out = []
     for start, stop in merged:
         truncated = start == 0 or start >= len(t) - min_len  # cut by the recording's start or end
         if stop - start < min_len and not truncated:
             continue
-        # refine the onset backwards to where |torque| left the swing level
-        j = start
-        quiet = 0.5 * settings.load_threshold_nm
-        while j > 0 and np.isfinite(torque_f[j - 1]) and abs(torque_f[j - 1]) > quiet:
-            j -= 1
-        out.append((j, stop))
+        k = bisect.bisect_left(halt_at, start)
+        out.append((halt_at[k - 1] + 1 if k > 0 else 0, stop))
     return out
 
 
@@ -148,13 +215,18 @@ class HeelStrikes:
 
 
 def heel_strikes(
-    t: FloatArray, fsm: FloatArray, torque_f: FloatArray, settings: EventSettings
+    t: FloatArray,
+    fsm: FloatArray,
+    torque_f: FloatArray,
+    settings: EventSettings,
+    fs: float | None = None,
 ) -> HeelStrikes:
-    """Combine state-channel and loading heel strikes (see the module docstring)."""
-    fs = 1.0 / float(np.median(np.diff(t)))
+    """Combine state-channel and loading heel strikes (see the module docstring); fs [Hz] is
+    `sample_rate(t)` (computed when not given)."""
+    fs = sample_rate(t) if fs is None else fs
     tol = round(settings.match_tol_s * fs)
     confirm = round(settings.hs_confirm_s * fs)
-    stance = loaded_periods(t, torque_f, settings)
+    stance = loaded_periods(t, torque_f, settings, fs)
     sig = np.array([s for s, _ in stance], dtype=np.int64)
     st = fsm_heel_strike_indices(fsm)
     if not stance and st.size:
@@ -170,12 +242,15 @@ def heel_strikes(
     matched_st = np.zeros(st.size, bool)
     matched_sig = np.zeros(sig.size, bool)
     chosen: list[tuple[int, str]] = []
-    for i, s in enumerate(sig):
-        # candidates: state heel strikes at most `confirm` before the onset or `tol` after it
-        lead = int(s) - st
-        cand = np.flatnonzero((lead <= confirm) & (lead >= -tol) & ~matched_st)
-        if cand.size:
-            k = int(cand[np.argmin(np.abs(lead[cand]))])
+    # state heel strikes are increasing: each onset's candidates lie in one window of them
+    first = np.searchsorted(st, sig - confirm, side="left").tolist()
+    last = np.searchsorted(st, sig + tol, side="right").tolist()
+    for i, s in enumerate(sig.tolist()):
+        # candidates: state heel strikes at most `confirm` before the onset or `tol` after it;
+        # the closest unmatched one (the first of equally close ones)
+        cand = [k for k in range(first[i], last[i]) if not matched_st[k]]
+        if cand:
+            k = min(cand, key=lambda k: abs(s - int(st[k])))
             matched_st[k] = True
             matched_sig[i] = True
             chosen.append((int(st[k]), "both"))
@@ -218,6 +293,33 @@ class CycleEvents:
     po_start_source: str
 
 
+@dataclass(frozen=True)
+class EventSignals:
+    """The block-wide signals the event detection reads, each of shape (n_samples,),
+    computed once per block (every cycle reads a slice of them)."""
+
+    angle: FloatArray
+    """Filtered ankle angle (the t_MPA search) [deg]."""
+    power: FloatArray
+    """Ankle power tau * omega_pf = torque * deg2rad(-velocity) [W]."""
+    stance_state: NDArray[np.bool_]
+    """State channel in a stance state (1, 2 or 3); False where empty."""
+    push_off_state: NDArray[np.bool_]
+    """State channel in the push-off state; False where empty."""
+
+    @classmethod
+    def of(
+        cls, angle_f: FloatArray, torque_f: FloatArray, vel: FloatArray, fsm: FloatArray
+    ) -> EventSignals:
+        """From the filtered angle [deg], torque [N m], velocity [deg/s] and states (n,)."""
+        return cls(
+            angle=angle_f,
+            power=torque_f * np.deg2rad(-vel),
+            stance_state=np.isin(fsm, (1, 2, 3)),
+            push_off_state=fsm == FSM_PUSH_OFF,
+        )
+
+
 def cycle_events(
     a: int,
     b: int,
@@ -228,23 +330,32 @@ def cycle_events(
     stance: list[tuple[int, int]],
     use_state: bool,
 ) -> CycleEvents:
-    """Events of the cycle [a, b) (see the module docstring)."""
-    seg_fsm = fsm[a:b]
+    """Events of the cycle [a, b) (see the module docstring); arrays (n_samples,) in deg,
+    N m, deg/s and state codes. For many cycles of one block, build `EventSignals` once and
+    call `events_of_cycle`."""
+    return events_of_cycle(a, b, EventSignals.of(angle_f, torque_f, vel, fsm), stance, use_state)
+
+
+def events_of_cycle(
+    a: int, b: int, sig: EventSignals, stance: list[tuple[int, int]], use_state: bool
+) -> CycleEvents:
+    """Events of the cycle [a, b) from the block's precomputed signals (module docstring).
+    The reference for `block_events`, which finds the same events for all cycles at once."""
     toe = -1
     for s0, s1 in stance:
         if s0 <= a + 2 and s1 > a:
             toe = s1
             break
     if use_state:
-        stance_states = np.flatnonzero(np.isin(seg_fsm, (1, 2, 3)))
+        stance_states = np.flatnonzero(sig.stance_state[a:b])
         if stance_states.size:
             toe = a + int(stance_states[-1]) + 1
     if toe < 0:
         toe = a + int(0.64 * (b - a))
-    power = torque_f * np.deg2rad(-vel)
+    power = sig.power
     po_start, source = -1, "none"
     if use_state:
-        po = np.flatnonzero(seg_fsm == FSM_PUSH_OFF)
+        po = np.flatnonzero(sig.push_off_state[a:b])
         if po.size:
             po_start, source = a + int(po[0]), "state"
     # maximal plantarflexion of the loading response: the deepest angle between heel strike
@@ -252,17 +363,10 @@ def cycle_events(
     stop = a + max(3, (toe - a) // 2)
     if po_start > a + 3:
         stop = min(stop, po_start)
-    search = angle_f[a:stop]
+    search = sig.angle[a:stop]
     mpa = a + int(np.argmin(search)) if search.size > 3 and np.isfinite(search).all() else -1
     if po_start < 0 and mpa >= 0:
-        lo, hi = mpa, min(toe + 1, b)
-        if hi - lo > 3 and np.isfinite(power[lo:hi]).all():
-            peak = lo + int(np.argmax(power[lo:hi]))
-            if power[peak] > 0:
-                j = peak
-                while j > lo and power[j - 1] > 0:
-                    j -= 1
-                po_start, source = j, "power"
+        po_start, source = _power_onset(mpa, min(toe + 1, b), power)
     po_end = -1
     if po_start >= 0:
         hi = min(b, toe + max(3, (b - toe) // 4))
@@ -272,3 +376,114 @@ def cycle_events(
             after = np.flatnonzero(power[peak:hi] <= 0)
             po_end = peak + int(after[0]) if after.size else hi - 1
     return CycleEvents(a, b, mpa, po_start, po_end, toe, source)
+
+
+def _power_onset(lo: int, hi: int, power: FloatArray) -> tuple[int, str]:
+    """The signal fallback for the push-off start: the onset of the positive-power run around
+    the power peak in [lo, hi), (index, 'power'); (-1, 'none') when there is none."""
+    if hi - lo > 3 and np.isfinite(power[lo:hi]).all():
+        peak = lo + int(np.argmax(power[lo:hi]))
+        if power[peak] > 0:
+            j = peak
+            while j > lo and power[j - 1] > 0:
+                j -= 1
+            return j, "power"
+    return -1, "none"
+
+
+@dataclass(frozen=True)
+class BlockEvents:
+    """Event sample indices of the n cycles of one block (-1 when not found), arrays (n,)."""
+
+    hs: NDArray[np.int64]
+    end: NDArray[np.int64]
+    mpa: NDArray[np.int64]
+    po_start: NDArray[np.int64]
+    po_end: NDArray[np.int64]
+    toe_off: NDArray[np.int64]
+    po_start_source: list[str]
+
+    def cycle(self, c: int) -> CycleEvents:
+        """The events of cycle c."""
+        return CycleEvents(
+            int(self.hs[c]),
+            int(self.end[c]),
+            int(self.mpa[c]),
+            int(self.po_start[c]),
+            int(self.po_end[c]),
+            int(self.toe_off[c]),
+            self.po_start_source[c],
+        )
+
+
+def count_in(
+    positions: NDArray[np.int64], lo: NDArray[np.int64], hi: NDArray[np.int64]
+) -> NDArray[np.int64]:
+    """How many of the sorted sample indices `positions` fall in [lo, hi), per window (n,)."""
+    count = np.searchsorted(positions, hi) - np.searchsorted(positions, lo)
+    return np.asarray(np.maximum(count, 0), dtype=np.int64)
+
+
+def block_events(
+    bounds: NDArray[np.int64], sig: EventSignals, stance: list[tuple[int, int]], use_state: bool
+) -> BlockEvents:
+    """Events of the n cycles [bounds[c], bounds[c + 1]) of one block, bounds (n + 1,) sample
+    indices; for every cycle the same as `events_of_cycle`.
+
+    The window arithmetic and the finiteness / sign tests are integer operations over all
+    cycles at once (counts of the block's non-finite or non-positive samples per window);
+    only the arg-min of the angle and the arg-max of the power are taken cycle by cycle
+    (and the rare power fallback for the push-off start).
+    """
+    a, b = bounds[:-1], bounds[1:]
+    n_samples = sig.angle.size
+    toe = np.full(a.size, -1, dtype=np.int64)
+    if stance:
+        # the first loaded period that starts at most 2 samples after a and ends after a
+        per = np.array(stance, dtype=np.int64)
+        hit = (per[:, :1] <= a[None, :] + 2) & (per[:, 1:] > a[None, :])  # (n_periods, n)
+        toe = np.where(hit.any(axis=0), per[hit.argmax(axis=0), 1], toe)
+    po_start = np.full(a.size, -1, dtype=np.int64)
+    if use_state:
+        # toe-off after the last stance-state sample of the cycle
+        st = np.flatnonzero(sig.stance_state)
+        k = np.searchsorted(st, b) - 1
+        last = st[np.maximum(k, 0)] if st.size else np.zeros_like(a)
+        toe = np.where((k >= 0) & (last >= a), last + 1, toe)
+        # push-off from the first push-off-state sample of the cycle
+        po = np.flatnonzero(sig.push_off_state)
+        j = np.searchsorted(po, a)
+        first = po[np.minimum(j, po.size - 1)] if po.size else np.zeros_like(a)
+        po_start = np.where((j < po.size) & (first < b), first, po_start)
+    toe = np.where(toe < 0, a + (0.64 * (b - a)).astype(np.int64), toe)
+    source = ["state" if p >= 0 else "none" for p in po_start.tolist()]
+
+    # t_MPA: the deepest angle in [a, stop), the slice clipped to the block as numpy clips it
+    stop = a + np.maximum(3, (toe - a) // 2)
+    stop = np.where(po_start > a + 3, np.minimum(stop, po_start), stop)
+    stop = np.minimum(stop, n_samples)
+    bad_angle = np.flatnonzero(~np.isfinite(sig.angle))
+    ok = (stop - a > 3) & (count_in(bad_angle, a, stop) == 0)
+    mpa = np.full(a.size, -1, dtype=np.int64)
+    for c in np.flatnonzero(ok).tolist():
+        mpa[c] = a[c] + int(np.argmin(sig.angle[a[c] : stop[c]]))
+
+    power = sig.power
+    for c in np.flatnonzero((po_start < 0) & (mpa >= 0)).tolist():
+        po_start[c], source[c] = _power_onset(int(mpa[c]), int(min(toe[c] + 1, b[c])), power)
+
+    # t_PO,end: where power falls back to <= 0 after its peak in [po_start, hi)
+    hi = np.minimum(b, toe + np.maximum(3, (b - toe) // 4))
+    bad_power = np.flatnonzero(~np.isfinite(power))
+    ok = (po_start >= 0) & (hi - po_start > 3)
+    ok &= count_in(bad_power, np.maximum(po_start, 0), hi) == 0
+    non_positive = np.flatnonzero(power <= 0)
+    po_end = np.full(a.size, -1, dtype=np.int64)
+    for c in np.flatnonzero(ok).tolist():
+        s0, s1 = int(po_start[c]), int(hi[c])
+        peak = s0 + int(np.argmax(power[s0:s1]))
+        if power[peak] > 0:  # the window's maximum (it is finite)
+            nxt = int(np.searchsorted(non_positive, peak))
+            after = int(non_positive[nxt]) if nxt < non_positive.size else s1
+            po_end[c] = after if after < s1 else s1 - 1
+    return BlockEvents(a, b, mpa, po_start, po_end, toe, source)

@@ -23,6 +23,8 @@ reasons are checked in this order and the first that applies is recorded:
 
 from __future__ import annotations
 
+import math
+import warnings
 from dataclasses import dataclass, field
 
 import numpy as np
@@ -32,16 +34,19 @@ from tqdm import tqdm
 
 from elsa_hitl.device import TUNED_PARAMETERS
 from elsa_hitl.gait.events import (
-    CycleEvents,
+    BlockEvents,
     EventSettings,
+    EventSignals,
     FloatArray,
     HeelStrikes,
-    cycle_events,
+    block_events,
+    count_in,
     heel_strikes,
-    lowpass,
+    lowpass_rows,
+    sample_rate,
     velocity_from_angle,
 )
-from elsa_hitl.gait.features import FEATURES, cycle_features
+from elsa_hitl.gait.features import FEATURES, block_features
 from elsa_hitl.rawdata import RawSession
 
 REASONS = (
@@ -106,177 +111,238 @@ class _BlockSignals:
     """Ankle velocity [deg/s]: the recorded one low-passed, or derived from `angle`."""
     empty: NDArray[np.bool_]
     """Samples where the raw angle, raw torque, state or velocity is empty."""
+    fs: float
+    """Sample rate [Hz] (`sample_rate` of t)."""
 
 
 def _block_signals(table: pd.DataFrame, ev: EventSettings) -> _BlockSignals:
     """The block's channels filtered as the event detection needs them."""
     t = table["t_s"].to_numpy(float)
-    fs = 1.0 / float(np.median(np.diff(t)))
+    fs = sample_rate(t)
     fsm = table["fsm_state"].to_numpy(dtype=float, na_value=np.nan)
     angle_raw = table["ankle_angle_deg"].to_numpy(float)
     torque_raw = table["ankle_torque_nm"].to_numpy(float)
-    angle = lowpass(angle_raw, fs, ev.angle_cutoff_hz, ev.filter_order)
-    torque = lowpass(torque_raw, fs, ev.torque_cutoff_hz, ev.filter_order)
-    angle_f1 = (
-        lowpass(angle_raw, fs, ev.f1_cutoff_hz, ev.filter_order)
-        if ev.f1_cutoff_hz != ev.angle_cutoff_hz
-        else angle
-    )
-    if "ankle_velocity_dps" in table.columns and table["ankle_velocity_dps"].notna().any():
-        vel = lowpass(
-            table["ankle_velocity_dps"].to_numpy(float), fs, ev.angle_cutoff_hz, ev.filter_order
-        )
-    else:
-        vel = velocity_from_angle(angle, fs)
-    empty = np.isnan(np.column_stack([angle_raw, torque_raw, fsm, vel])).any(axis=1)
-    return _BlockSignals(t, fsm, angle_raw, torque_raw, angle, torque, angle_f1, vel, empty)
+    has_vel = "ankle_velocity_dps" in table.columns and table["ankle_velocity_dps"].notna().any()
+    # (name, raw signal, cut-off): the channels low-passed at one cut-off are filtered together
+    jobs = [("angle", angle_raw, ev.angle_cutoff_hz), ("torque", torque_raw, ev.torque_cutoff_hz)]
+    if ev.f1_cutoff_hz != ev.angle_cutoff_hz:
+        jobs.append(("angle_f1", angle_raw, ev.f1_cutoff_hz))
+    if has_vel:
+        jobs.append(("vel", table["ankle_velocity_dps"].to_numpy(float), ev.angle_cutoff_hz))
+    filtered: dict[str, FloatArray] = {}
+    for cutoff in dict.fromkeys(c for _, _, c in jobs):
+        names = [name for name, _, c in jobs if c == cutoff]
+        rows = np.stack([x for _, x, c in jobs if c == cutoff])
+        filtered.update(zip(names, lowpass_rows(rows, fs, cutoff, ev.filter_order), strict=True))
+    angle, torque = filtered["angle"], filtered["torque"]
+    angle_f1 = filtered.get("angle_f1", angle)
+    vel = filtered["vel"] if has_vel else velocity_from_angle(angle, fs)
+    empty = np.isnan(angle_raw) | np.isnan(torque_raw) | np.isnan(fsm) | np.isnan(vel)
+    return _BlockSignals(t, fsm, angle_raw, torque_raw, angle, torque, angle_f1, vel, empty, fs)
 
 
-def _cycle_row(
-    s: _BlockSignals, hs: HeelStrikes, block: int, c: int, e: CycleEvents
-) -> dict[str, object]:
-    """Event times and features f1-f6 of cycle c (NaN features when an event is missing)."""
-    t = s.t
-    a, b = int(hs.index[c]), int(hs.index[c + 1])
-    row: dict[str, object] = {
-        "block": block,
-        "cycle": c,
-        "t_hs": t[a],
-        "t_mpa": t[e.mpa] if e.mpa >= 0 else np.nan,
-        "t_po_start": t[e.po_start] if e.po_start >= 0 else np.nan,
-        "t_po_end": t[e.po_end] if e.po_end >= 0 else np.nan,
-        "t_toe_off": t[min(e.toe_off, len(t) - 1)],
-        "stride_s": t[b] - t[a],
-        "hs_source": str(hs.source[c]),
-        "po_start_source": e.po_start_source,
-    }
-    feats = (
-        cycle_features(t, s.angle_f1, s.vel, s.torque, a, e.mpa, e.po_start, e.po_end)
-        if _events_found(e)
-        else dict.fromkeys(FEATURES, np.nan)
-    )
-    row.update(feats)
-    return row
+_TIME_COLUMNS = ("t_hs", "t_mpa", "t_po_start", "t_po_end", "t_toe_off")
+_UPGRADABLE = ("", "missing_events", "events_out_of_order", "reconstruction_failure")
+"""Reasons that the stride check outranks (and over which the block median stride is taken)."""
 
 
-def _events_found(e: CycleEvents) -> bool:
-    """Whether maximal plantarflexion, push-off start and push-off end were all found."""
-    return min(e.mpa, e.po_start, e.po_end) >= 0
+def _std(x: FloatArray) -> float:
+    """np.nanstd(x) of x (n,). For a finite x, numpy's own steps written out (mean as the sum
+    over n, then the sum of squared deviations over n, then the square root): bit-identical,
+    without the masking and dispatch overhead of nanstd / std on a short window."""
+    if x.size == 0 or not np.isfinite(x).all():
+        return float(np.nanstd(x))
+    d = x - np.add.reduce(x) / x.size
+    return math.sqrt(np.add.reduce(d * d) / x.size)
 
 
-def _reject_reason(
-    s: _BlockSignals, hs: HeelStrikes, c: int, e: CycleEvents, settings: ReliabilitySettings
-) -> str:
+def _reject_reasons(
+    s: _BlockSignals,
+    sig: EventSignals,
+    hs: HeelStrikes,
+    ev: BlockEvents,
+    settings: ReliabilitySettings,
+) -> NDArray[np.str_]:
     """The first reason (module docstring order, before the stride and outlier screens) that
-    rejects cycle c, or '' when it passes."""
-    a, b = int(hs.index[c]), int(hs.index[c + 1])
-    if s.empty[max(a - 3, 0) : b].any():  # also a heel strike found just after a gap
-        return "dropout"
-    if not hs.stance:
-        return "no_loading"
-    stance_states = np.isin(s.fsm[a:b], (1, 2, 3))
-    if hs.source[c] == "signal" and hs.state_trusted and not stance_states.any():
-        return "missed_heel_strike"
-    if ((hs.spurious > a) & (hs.spurious < b)).any():
-        return "double_heel_strike"
-    if not _events_found(e):
-        return "missing_events"
-    if not (a < e.mpa < e.po_start < e.po_end <= b):
-        return "events_out_of_order"
-    torque, vel = s.torque, s.vel
-    win = torque[e.po_start : e.po_end + 1] * np.deg2rad(-vel[e.po_start : e.po_end + 1])
-    stance_tau = torque[a : e.toe_off]
-    if (
-        win.max() <= 0
-        or np.nanstd(stance_tau) < settings.min_torque_sd_nm
-        or np.nanmax(np.abs(torque[a:b])) > settings.max_abs_torque_nm
-    ):
-        return "reconstruction_failure"
-    return ""
+    rejects each cycle of the block, '' when it passes; shape (n_cycles,).
+
+    The sample-level and event-order checks are counts and comparisons over all cycles at
+    once; the torque checks of `reconstruction_failure` run on the cycles that reach them.
+    """
+    a, b = ev.hs, ev.end
+    mpa, po_start, po_end = ev.mpa, ev.po_start, ev.po_end
+    stance_any = count_in(np.flatnonzero(sig.stance_state), a, b) > 0
+    double = count_in(hs.spurious, a + 1, b) > 0  # spurious heel strikes inside (a, b)
+    checks = {
+        # also a heel strike found just after a gap
+        "dropout": count_in(np.flatnonzero(s.empty), np.maximum(a - 3, 0), b) > 0,
+        "no_loading": np.full(a.size, not hs.stance),
+        "missed_heel_strike": (hs.source[:-1] == "signal") & hs.state_trusted & ~stance_any,
+        "double_heel_strike": double,
+        "missing_events": np.minimum(np.minimum(mpa, po_start), po_end) < 0,
+        "events_out_of_order": ~(
+            (a < mpa) & (mpa < po_start) & (po_start < po_end) & (po_end <= b)
+        ),
+    }
+    failure = np.zeros(a.size, dtype=bool)
+    torque = s.torque
+    for c in np.flatnonzero(~np.logical_or.reduce(list(checks.values()))).tolist():
+        lo, hi, p0, p1 = int(a[c]), int(b[c]), int(po_start[c]), int(po_end[c])
+        failure[c] = bool(
+            sig.power[p0 : p1 + 1].max() <= 0
+            or _std(torque[lo : int(ev.toe_off[c])]) < settings.min_torque_sd_nm
+            # np.fmax.reduce is np.nanmax without its all-NaN warning check
+            or np.fmax.reduce(np.abs(torque[lo:hi])) > settings.max_abs_torque_nm
+        )
+    checks["reconstruction_failure"] = failure
+    return np.asarray(np.select(list(checks.values()), list(checks), default=""))
 
 
-def _no_cycle_row(block: int, hs: HeelStrikes) -> dict[str, object]:
+@dataclass(frozen=True)
+class _BlockRows:
+    """The rows of one block before the screens, one per cycle (n,), as columns."""
+
+    block: NDArray[np.int64]
+    """Block id."""
+    cycle: NDArray[np.int64]
+    """Cycle number within the block, 0..n-1."""
+    times: FloatArray
+    """t_hs, t_mpa, t_po_start, t_po_end, t_toe_off (NaN: not found), shape (5, n) [s]."""
+    stride: FloatArray
+    """Stride time [s]."""
+    hs_source: list[str]
+    po_start_source: list[str]
+    features: FloatArray
+    """f1-f6 (NaN when an event is missing), shape (6, n), FEATURES units."""
+    reason: list[str]
+    """First reject reason ('' when the cycle passes)."""
+
+
+def _no_cycle_row(block: int, hs: HeelStrikes) -> _BlockRows:
     """The one row of a block without a complete cycle (the block must not vanish from
     cycles.parquet): cycle 0, no events, `no_cycles` or `no_loading`."""
-    return {
-        "block": block,
-        "cycle": 0,
-        **dict.fromkeys(("t_hs", "t_mpa", "t_po_start", "t_po_end", "t_toe_off"), np.nan),
-        "stride_s": np.nan,
-        "hs_source": "none",
-        "po_start_source": "none",
-        **dict.fromkeys(FEATURES, np.nan),
-        "reject_reason": "no_cycles" if hs.stance else "no_loading",
-    }
+    return _BlockRows(
+        block=np.array([block], dtype=np.int64),
+        cycle=np.zeros(1, dtype=np.int64),
+        times=np.full((len(_TIME_COLUMNS), 1), np.nan),
+        stride=np.full(1, np.nan),
+        hs_source=["none"],
+        po_start_source=["none"],
+        features=np.full((len(FEATURES), 1), np.nan),
+        reason=["no_cycles" if hs.stance else "no_loading"],
+    )
 
 
-def _block_cycles(
-    table: pd.DataFrame, block: int, settings: ExtractSettings
-) -> list[dict[str, object]]:
-    """One row per cycle of a block (heel strike to heel strike), before the screens."""
+def _block_cycles(table: pd.DataFrame, block: int, settings: ExtractSettings) -> _BlockRows:
+    """The rows of a block, one per cycle (heel strike to heel strike), before the screens:
+    event times [s], stride [s], sources, features f1-f6 and the first reject reason.
+
+    The block-wide signals (power, state masks) are formed once; events, reasons and
+    features are found for all cycles at once (`block_events`, `_reject_reasons`,
+    `block_features`), each equal to its per-cycle definition.
+    """
     s = _block_signals(table, settings.events)
-    hs = heel_strikes(s.t, s.fsm, s.torque, settings.events)
-    rows: list[dict[str, object]] = []
-    for c in range(hs.index.size - 1):
-        a, b = int(hs.index[c]), int(hs.index[c + 1])
-        e = cycle_events(a, b, s.angle_f1, s.torque, s.vel, s.fsm, hs.stance, hs.state_trusted)
-        row = _cycle_row(s, hs, block, c, e)
-        row["reject_reason"] = _reject_reason(s, hs, c, e, settings.reliability)
-        rows.append(row)
-    if not rows:
-        rows.append(_no_cycle_row(block, hs))
-    return rows
+    hs = heel_strikes(s.t, s.fsm, s.torque, settings.events, s.fs)
+    n = hs.index.size - 1
+    if n <= 0:
+        return _no_cycle_row(block, hs)
+    sig = EventSignals.of(s.angle_f1, s.torque, s.vel, s.fsm)
+    ev = block_events(hs.index, sig, hs.stance, hs.state_trusted)
+    t = s.t
+    found = np.minimum(np.minimum(ev.mpa, ev.po_start), ev.po_end) >= 0
+    feats = np.full((len(FEATURES), n), np.nan)
+    feats[:, found] = block_features(
+        t, s.angle_f1, s.vel, s.torque, *(x[found] for x in (ev.hs, ev.mpa, ev.po_start, ev.po_end))
+    )
+    times = np.stack(
+        [
+            t[ev.hs],
+            *(np.where(x >= 0, t[x], np.nan) for x in (ev.mpa, ev.po_start, ev.po_end)),
+            t[np.minimum(ev.toe_off, len(t) - 1)],
+        ]
+    )
+    return _BlockRows(
+        block=np.full(n, block, dtype=np.int64),
+        cycle=np.arange(n, dtype=np.int64),
+        times=times,
+        stride=t[ev.end] - t[ev.hs],
+        hs_source=[str(x) for x in hs.source[:-1]],
+        po_start_source=ev.po_start_source,
+        features=feats,
+        reason=[str(r) for r in _reject_reasons(s, sig, hs, ev, settings.reliability)],
+    )
 
 
-def _screen(cycles: pd.DataFrame, settings: ReliabilitySettings) -> pd.DataFrame:
-    """Stride plausibility (block median) and within-block robust outliers, in place order."""
-    out = cycles.copy()
+def _screen(
+    block: NDArray[np.int64],
+    stride: FloatArray,
+    features: FloatArray,
+    reason: list[str],
+    settings: ReliabilitySettings,
+) -> list[str]:
+    """Stride plausibility (block median) and within-block robust outliers: the reasons
+    (n,) after the screens, for cycles with block ids (n,), strides (n,) [s] and features
+    (6, n). Medians are taken as pandas takes them (`np.nanmedian` of the non-empty values of
+    a column; of the (6, m) feature rows along axis 1), so the outcome is that of the
+    DataFrame screen this replaces."""
+    out = np.array(reason, dtype=object)
     lo, hi = settings.stride_abs_s
-    for _, idx in out.groupby("block").groups.items():
-        block = out.loc[idx]
-        ok = block["reject_reason"].isin(
-            ["", "missing_events", "events_out_of_order", "reconstruction_failure"]
-        )
-        med = (
-            float(block.loc[ok, "stride_s"].median())
-            if ok.any()
-            else float(block["stride_s"].median())
-        )
-        bad_stride = (
-            (np.abs(block["stride_s"] - med) > settings.stride_rel_tol * med)
-            | (block["stride_s"] < lo)
-            | (block["stride_s"] > hi)
-        )
+    groups = [np.flatnonzero(block == k) for k in np.unique(block)]
+    for idx in groups:
+        st = stride[idx]
+        ok = np.array([r in _UPGRADABLE for r in out[idx]], dtype=bool)
+        pool = st[ok] if ok.any() else st
+        pool = pool[~np.isnan(pool)]
+        med = float(np.median(pool)) if pool.size else np.nan
+        bad_stride = (np.abs(st - med) > settings.stride_rel_tol * med) | (st < lo) | (st > hi)
         # a stride check outranks the event checks but not the sample-level ones
-        upgradable = block["reject_reason"].isin(
-            ["", "missing_events", "events_out_of_order", "reconstruction_failure"]
-        )
-        out.loc[block.index[bad_stride & upgradable], "reject_reason"] = "implausible_stride"
-    for _, idx in out.groupby("block").groups.items():
-        block = out.loc[idx]
-        passing = block[block["reject_reason"] == ""]
-        if len(passing) < settings.min_cycles_for_outliers:
+        out[idx[bad_stride & ok]] = "implausible_stride"
+    for idx in groups:
+        passing = idx[out[idx] == ""]
+        if passing.size == 0 or passing.size < settings.min_cycles_for_outliers:
             continue
-        x = passing[list(FEATURES)]
-        centre = x.median()
-        mad = 1.4826 * (x - centre).abs().median()
-        z = (x - centre).abs() / mad.replace(0.0, np.nan)
-        flagged = (z > settings.outlier_z).any(axis=1)
-        out.loc[passing.index[flagged], "reject_reason"] = "outlier"
-    out["valid"] = out["reject_reason"] == ""
-    return out
+        x = features[:, passing]
+        with warnings.catch_warnings():
+            warnings.filterwarnings("ignore", "All-NaN slice encountered", RuntimeWarning)
+            centre = np.nanmedian(x, axis=1)
+            dev = np.abs(x - centre[:, None])
+            mad = 1.4826 * np.nanmedian(dev, axis=1)
+        z = dev / np.where(mad == 0.0, np.nan, mad)[:, None]
+        flagged = (z > settings.outlier_z).any(axis=0)
+        out[passing[flagged]] = "outlier"
+    return [str(r) for r in out]
 
 
 def extract_participant(
     raw: RawSession, settings: ExtractSettings, progress: bool = True
 ) -> pd.DataFrame:
     """cycles.parquet content for one participant: one row per detected cycle."""
-    rows: list[dict[str, object]] = []
-    for k, table in enumerate(tqdm(raw.telemetry, desc="extracting cycles", disable=not progress)):
-        rows.extend(_block_cycles(table, int(raw.blocks["block"].iloc[k]), settings))
-    cycles = _screen(pd.DataFrame(rows), settings.reliability)
-    cycles.insert(0, "participant", raw.participant.id)
-    return cycles
+    blocks = [
+        _block_cycles(table, int(raw.blocks["block"].iloc[k]), settings)
+        for k, table in enumerate(
+            tqdm(raw.telemetry, desc="extracting cycles", disable=not progress)
+        )
+    ]
+    block = np.concatenate([r.block for r in blocks])
+    stride = np.concatenate([r.stride for r in blocks])
+    times = np.concatenate([r.times for r in blocks], axis=1)
+    features = np.concatenate([r.features for r in blocks], axis=1)
+    reason = _screen(
+        block, stride, features, [x for r in blocks for x in r.reason], settings.reliability
+    )
+    columns: dict[str, object] = {
+        "participant": [raw.participant.id] * block.size,
+        "block": block,
+        "cycle": np.concatenate([r.cycle for r in blocks]),
+        **dict(zip(_TIME_COLUMNS, times, strict=True)),
+        "stride_s": stride,
+        "hs_source": [x for r in blocks for x in r.hs_source],
+        "po_start_source": [x for r in blocks for x in r.po_start_source],
+        **dict(zip(FEATURES, features, strict=True)),
+        "reject_reason": reason,
+        "valid": np.array([r == "" for r in reason], dtype=bool),
+    }
+    return pd.DataFrame(columns)
 
 
 def block_summary(cycles: pd.DataFrame, raw: RawSession) -> pd.DataFrame:

@@ -49,3 +49,36 @@ def cycle_features(
         "f5": float(np.max(torque[win])),
         "f6": float(np.trapezoid(power, t[win])),
     }
+
+
+def block_features(
+    t: NDArray[np.float64],
+    angle: NDArray[np.float64],
+    velocity: NDArray[np.float64],
+    torque: NDArray[np.float64],
+    hs: NDArray[np.int64],
+    mpa: NDArray[np.int64],
+    po_start: NDArray[np.int64],
+    po_end: NDArray[np.int64],
+) -> NDArray[np.float64]:
+    """f1-f6 of m cycles of one block, shape (6, m), rows in FEATURES order; signals (n,) in
+    s, deg, deg/s, N m; events (m,) as sample indices, all found (po_start <= po_end).
+
+    Bit-identical to `cycle_features` of each cycle: the differences are the same array
+    operations; the plantarflexion velocity, power and trapezoid terms are formed once over
+    the block by the same elementwise formulas, and each cycle's maxima and trapezoid sum are
+    reduced over its window (the same contiguous sum as `np.trapezoid`).
+    """
+    pf_vel = -velocity
+    power = torque * np.deg2rad(pf_vel)
+    # trapezoid terms of every sample step: dt * (P_k+1 + P_k) / 2, as np.trapezoid forms them
+    terms = np.diff(t) * (power[1:] + power[:-1]) / 2.0
+    out = np.empty((len(FEATURES), hs.size))
+    out[0] = angle[mpa] - angle[hs]
+    out[1] = t[po_start] - t[mpa]
+    out[3] = t[po_end] - t[po_start]
+    for i, (s0, s1) in enumerate(zip(po_start.tolist(), po_end.tolist(), strict=True)):
+        out[2, i] = np.max(pf_vel[s0 : s1 + 1])
+        out[4, i] = np.max(torque[s0 : s1 + 1])
+        out[5, i] = terms[s0:s1].sum()
+    return out

@@ -128,3 +128,33 @@ def test_noise_free_features_match_extracted_on_a_clean_block():
         # f1 deg, f2 s, f3 deg/s, f4 s, f5 N m, f6 J: within filtering and 500 Hz sampling
         tol = np.array([0.6, 0.02, 6.0, 0.05, 1.5, 0.6])
         assert np.all(np.abs(measured - truth[0]) <= tol), (p, measured, truth[0])
+
+
+def test_reference_values_and_scales_are_cached_per_configuration(small_cfg):
+    """The per-participant caches of `measure` return what the uncached calls return, for
+    each configuration its own (never a stale value of another), and a fresh array each call."""
+    from elsa_hitl.evaluation import environment
+    from elsa_hitl.gait.references import bundled_references, participant_references
+    from elsa_hitl.sim.truth import truth_scales
+
+    heavier = dataclasses.replace(
+        small_cfg,
+        gait=dataclasses.replace(
+            small_cfg.gait,
+            mass_kg=small_cfg.gait.mass_kg + 10.0,
+            stride_s_at_ref=small_cfg.gait.stride_s_at_ref * 1.1,
+        ),
+    )
+    for cfg in (small_cfg, heavier, small_cfg, heavier):
+        g = cfg.gait
+        table = participant_references(bundled_references(), g.stride_s, g.mass_kg, g.speed_kmh)
+        expected = np.asarray(table.set_index("feature").loc[list(FEATURES), "value"], dtype=float)
+        got = participant_reference_values(cfg)
+        np.testing.assert_array_equal(got, expected)
+        got[:] = 0.0  # the caller's copy: the cache keeps its own
+        np.testing.assert_array_equal(participant_reference_values(cfg), expected)
+        assert environment._scales(cfg) == truth_scales(cfg)
+    assert not np.array_equal(
+        participant_reference_values(small_cfg), participant_reference_values(heavier)
+    )
+    assert environment._scales(small_cfg) != environment._scales(heavier)

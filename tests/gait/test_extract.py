@@ -1,9 +1,15 @@
 """Stage extract_features on the default participant: validity, effects, block summary."""
 
 import numpy as np
+import pandas as pd
 import pytest
 
-from elsa_hitl.gait.extract import REASONS, ExtractSettings, extract_participant
+from elsa_hitl.gait.extract import (
+    REASONS,
+    ExtractSettings,
+    ReliabilitySettings,
+    extract_participant,
+)
 from elsa_hitl.gait.features import FEATURES
 
 
@@ -97,3 +103,214 @@ def test_loaded_block_without_a_complete_cycle_keeps_one_row(default_extracted):
     table = raw.telemetry[3].iloc[:400].reset_index(drop=True)  # 0.8 s, less than a stride
     out = extract_participant(_one_block(raw, table), ExtractSettings(), progress=False)
     assert out["reject_reason"].tolist() == ["no_cycles"]
+
+
+# --- the vectorised block extraction equals its per-cycle definition, bit for bit -------------
+# References below are the per-cycle / DataFrame code the block-wise extraction replaced.
+
+
+def _reference_lowpass(x, fs, cutoff, order):
+    from scipy.signal import butter, sosfiltfilt
+
+    sos = butter(order, cutoff, btype="low", fs=fs, output="sos")
+    out = np.full_like(x, np.nan, dtype=float)
+    finite = np.isfinite(x)
+    edges = np.flatnonzero(np.diff(np.concatenate([[0], finite.astype(np.int8), [0]])))
+    pad = 3 * (2 * sos.shape[0] + 1)
+    for start, stop in zip(edges[::2], edges[1::2], strict=True):
+        seg = x[start:stop]
+        out[start:stop] = sosfiltfilt(sos, seg) if seg.size > pad else seg
+    return out
+
+
+def _reference_reason(s, hs, c, e, settings):
+    a, b = int(hs.index[c]), int(hs.index[c + 1])
+    if s.empty[max(a - 3, 0) : b].any():
+        return "dropout"
+    if not hs.stance:
+        return "no_loading"
+    if hs.source[c] == "signal" and hs.state_trusted and not np.isin(s.fsm[a:b], (1, 2, 3)).any():
+        return "missed_heel_strike"
+    if ((hs.spurious > a) & (hs.spurious < b)).any():
+        return "double_heel_strike"
+    if min(e.mpa, e.po_start, e.po_end) < 0:
+        return "missing_events"
+    if not (a < e.mpa < e.po_start < e.po_end <= b):
+        return "events_out_of_order"
+    win = s.torque[e.po_start : e.po_end + 1] * np.deg2rad(-s.vel[e.po_start : e.po_end + 1])
+    if (
+        win.max() <= 0
+        or np.nanstd(s.torque[a : e.toe_off]) < settings.min_torque_sd_nm
+        or np.nanmax(np.abs(s.torque[a:b])) > settings.max_abs_torque_nm
+    ):
+        return "reconstruction_failure"
+    return ""
+
+
+def _reference_screen(cycles, settings):
+    out = cycles.copy()
+    lo, hi = settings.stride_abs_s
+    upgradable = ["", "missing_events", "events_out_of_order", "reconstruction_failure"]
+    for _, idx in out.groupby("block").groups.items():
+        block = out.loc[idx]
+        ok = block["reject_reason"].isin(upgradable)
+        pool = block.loc[ok, "stride_s"] if ok.any() else block["stride_s"]
+        med = float(pool.median())
+        bad = (
+            (np.abs(block["stride_s"] - med) > settings.stride_rel_tol * med)
+            | (block["stride_s"] < lo)
+            | (block["stride_s"] > hi)
+        )
+        out.loc[block.index[bad & ok], "reject_reason"] = "implausible_stride"
+    for _, idx in out.groupby("block").groups.items():
+        block = out.loc[idx]
+        passing = block[block["reject_reason"] == ""]
+        if len(passing) < settings.min_cycles_for_outliers:
+            continue
+        x = passing[list(FEATURES)]
+        centre = x.median()
+        mad = 1.4826 * (x - centre).abs().median()
+        z = (x - centre).abs() / mad.replace(0.0, np.nan)
+        out.loc[passing.index[(z > settings.outlier_z).any(axis=1)], "reject_reason"] = "outlier"
+    return out["reject_reason"].tolist()
+
+
+@pytest.fixture(scope="module")
+def block_tables(default_extracted):
+    """Blocks of the default participant (with its dropouts, double and missed heel strikes)
+    and edited copies: a flat torque, no state channel, a torque beyond the physical range."""
+    raw, _, _ = default_extracted
+    tables = list(raw.telemetry[:6])
+    t3 = raw.telemetry[3]
+    tables.append(t3.assign(ankle_torque_nm=0.0))
+    tables.append(t3.assign(fsm_state=pd.array([pd.NA] * len(t3), dtype="Int8")))
+    spiked = t3.copy()
+    spiked.loc[spiked.index[5000:5040], "ankle_torque_nm"] = 300.0
+    tables.append(spiked)
+    return tables
+
+
+def test_lowpass_equals_scipy_sosfiltfilt_per_run(block_tables):
+    from elsa_hitl.gait.events import lowpass, lowpass_rows
+
+    rng = np.random.default_rng(5)
+    x = np.cumsum(rng.normal(size=(3, 4000)), axis=1)
+    x[:, 1000:1010] = np.nan  # shared gap: the rows are filtered together
+    x[:, 3990:] = np.nan  # a run too short to filter
+    y = x.copy()
+    y[1, 2000:2003] = np.nan  # rows with different gaps are filtered one by one
+    for rows in (x, y):
+        for order in (3, 4):  # odd order: a first-order section (fewer taps in the padding)
+            out = lowpass_rows(rows, 500.0, 12.0, order)
+            for k in range(rows.shape[0]):
+                ref = _reference_lowpass(rows[k], 500.0, 12.0, order)
+                np.testing.assert_array_equal(out[k], ref)
+                np.testing.assert_array_equal(lowpass(rows[k], 500.0, 12.0, order), ref)
+    angle = block_tables[0]["ankle_angle_deg"].to_numpy(float)
+    np.testing.assert_array_equal(
+        lowpass(angle, 500.0, 20.0, 4), _reference_lowpass(angle, 500.0, 20.0, 4)
+    )
+
+
+def test_block_events_features_and_reasons_equal_per_cycle_definitions(block_tables):
+    from elsa_hitl.gait import extract
+    from elsa_hitl.gait.events import EventSignals, block_events, cycle_events, heel_strikes
+    from elsa_hitl.gait.features import block_features, cycle_features
+
+    settings = ExtractSettings()
+    n_cycles, reasons_seen = 0, set()
+    for table in block_tables:
+        s = extract._block_signals(table, settings.events)
+        hs = heel_strikes(s.t, s.fsm, s.torque, settings.events)
+        with_fs = heel_strikes(s.t, s.fsm, s.torque, settings.events, s.fs)
+        np.testing.assert_array_equal(with_fs.index, hs.index)
+        assert with_fs.stance == hs.stance
+        sig = EventSignals.of(s.angle_f1, s.torque, s.vel, s.fsm)
+        ev = block_events(hs.index, sig, hs.stance, hs.state_trusted)
+        reasons = extract._reject_reasons(s, sig, hs, ev, settings.reliability)
+        found = []
+        for c in range(hs.index.size - 1):
+            a, b = int(hs.index[c]), int(hs.index[c + 1])
+            e = cycle_events(a, b, s.angle_f1, s.torque, s.vel, s.fsm, hs.stance, hs.state_trusted)
+            assert ev.cycle(c) == e
+            assert reasons[c] == _reference_reason(s, hs, c, e, settings.reliability)
+            reasons_seen.add(str(reasons[c]))
+            if min(e.mpa, e.po_start, e.po_end) >= 0:
+                found.append(c)
+                ref = cycle_features(
+                    s.t, s.angle_f1, s.vel, s.torque, a, e.mpa, e.po_start, e.po_end
+                )
+                got = block_features(
+                    s.t,
+                    s.angle_f1,
+                    s.vel,
+                    s.torque,
+                    *(np.array([x]) for x in (a, e.mpa, e.po_start, e.po_end)),
+                )[:, 0]
+                np.testing.assert_array_equal(got, [ref[f] for f in FEATURES])
+            n_cycles += 1
+        idx = np.array(found, dtype=np.int64)
+        many = block_features(
+            s.t,
+            s.angle_f1,
+            s.vel,
+            s.torque,
+            ev.hs[idx],
+            ev.mpa[idx],
+            ev.po_start[idx],
+            ev.po_end[idx],
+        )
+        for j, c in enumerate(found):
+            ref = cycle_features(
+                s.t,
+                s.angle_f1,
+                s.vel,
+                s.torque,
+                int(ev.hs[c]),
+                int(ev.mpa[c]),
+                int(ev.po_start[c]),
+                int(ev.po_end[c]),
+            )
+            np.testing.assert_array_equal(many[:, j], [ref[f] for f in FEATURES])
+    assert n_cycles > 400
+    assert {"", "dropout", "no_loading", "reconstruction_failure"} <= reasons_seen
+
+
+def test_screen_equals_the_dataframe_screen(block_tables):
+    from elsa_hitl.gait import extract
+
+    settings = ExtractSettings()
+    rows = [extract._block_cycles(t, k % 4, settings) for k, t in enumerate(block_tables)]
+    frame = pd.DataFrame(
+        {
+            "block": np.concatenate([r.block for r in rows]),
+            "stride_s": np.concatenate([r.stride for r in rows]),
+            "reject_reason": [x for r in rows for x in r.reason],
+            **dict(zip(FEATURES, np.concatenate([r.features for r in rows], axis=1), strict=True)),
+        }
+    )
+    # blocks share ids (k % 4): the screen pools them as the groupby does
+    for rel in (settings.reliability, ReliabilitySettings(outlier_z=1.0)):
+        got = extract._screen(
+            frame["block"].to_numpy(),
+            frame["stride_s"].to_numpy(),
+            frame[list(FEATURES)].to_numpy().T.copy(),
+            frame["reject_reason"].tolist(),
+            rel,
+        )
+        assert got == _reference_screen(frame, rel)
+    assert {"outlier", "implausible_stride"} & set(got)
+
+
+def test_std_equals_nanstd():
+    from elsa_hitl.gait.extract import _std
+
+    rng = np.random.default_rng(2)
+    with pytest.warns(RuntimeWarning):  # as np.nanstd warns of an empty window
+        assert np.isnan(_std(np.zeros(0)))
+    for n in (1, 2, 7, 8, 9, 127, 128, 129, 1000, 3001):
+        x = rng.normal(5.0, 3.0, n)
+        assert _std(x) == float(np.nanstd(x))
+        if n > 2:
+            x[n // 2] = np.nan
+            assert _std(x) == float(np.nanstd(x))

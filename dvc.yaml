@@ -185,7 +185,11 @@ stages:
   validate:
     cmd: mkdir -p book/executed data/metrics data/validation && papermill --log-level WARNING notebooks/06_validate.ipynb
       book/executed/06_validate.ipynb -p cv_folds ${validate.cv_folds} -p sensitivity_rel ${validate.sensitivity_rel}
-      -p saturation_tol ${validate.saturation_tol} -p seed ${validate.seed} && python -m elsa_hitl.nbclean
+      -p saturation_tol ${validate.saturation_tol} -p seed ${validate.seed} -p floor_factor ${validate.floor_factor}
+      -p support_tol ${validate.support_tol} -p support_share ${validate.support_share} -p bootstrap_resamples
+      ${validate.bootstrap_resamples} -p bootstrap_width ${validate.bootstrap_width} -p oscillation_steps
+      ${validate.oscillation_steps} -p oscillation_amplitude ${validate.oscillation_amplitude} -p oscillation_share
+      ${validate.oscillation_share} -p settle_tol ${validate.settle_tol} && python -m elsa_hitl.nbclean
       book/executed/06_validate.ipynb
     deps:
     - notebooks/06_validate.ipynb
@@ -211,6 +215,7 @@ stages:
     - src/elsa_hitl/learn/validate/actions.py
     - src/elsa_hitl/learn/validate/bellman.py
     - src/elsa_hitl/learn/validate/crossval.py
+    - src/elsa_hitl/learn/validate/failure.py
     - src/elsa_hitl/learn/validate/improvement.py
     - src/elsa_hitl/learn/validate/sensitivity.py
     - src/elsa_hitl/learn/validate/settings.py
@@ -243,7 +248,12 @@ stages:
       cmd: mkdir -p book/executed data/models/ablations data/metrics/ablations && papermill --log-level
         WARNING notebooks/07_ablation.ipynb book/executed/07_ablation_${key}.ipynb -p axis ${key} -p ${key}
         '${item}' -p cv_folds ${validate.cv_folds} -p sensitivity_rel ${validate.sensitivity_rel} -p saturation_tol
-        ${validate.saturation_tol} -p seed ${validate.seed} && python -m elsa_hitl.nbclean book/executed/07_ablation_${key}.ipynb
+        ${validate.saturation_tol} -p seed ${validate.seed} -p floor_factor ${validate.floor_factor} -p
+        support_tol ${validate.support_tol} -p support_share ${validate.support_share} -p bootstrap_resamples
+        ${validate.bootstrap_resamples} -p bootstrap_width ${validate.bootstrap_width} -p oscillation_steps
+        ${validate.oscillation_steps} -p oscillation_amplitude ${validate.oscillation_amplitude} -p oscillation_share
+        ${validate.oscillation_share} -p settle_tol ${validate.settle_tol} && python -m elsa_hitl.nbclean
+        book/executed/07_ablation_${key}.ipynb
       deps:
       - notebooks/07_ablation.ipynb
       - data/transitions
@@ -278,6 +288,7 @@ stages:
       - src/elsa_hitl/learn/validate/actions.py
       - src/elsa_hitl/learn/validate/bellman.py
       - src/elsa_hitl/learn/validate/crossval.py
+      - src/elsa_hitl/learn/validate/failure.py
       - src/elsa_hitl/learn/validate/improvement.py
       - src/elsa_hitl/learn/validate/sensitivity.py
       - src/elsa_hitl/learn/validate/settings.py
@@ -299,7 +310,11 @@ stages:
     cmd: mkdir -p book/executed data/models && papermill --log-level WARNING notebooks/08_retain.ipynb
       book/executed/08_retain.ipynb -p min_gain ${retain.min_gain} -p tolerance ${retain.tolerance} -p
       cv_folds ${validate.cv_folds} -p sensitivity_rel ${validate.sensitivity_rel} -p saturation_tol ${validate.saturation_tol}
-      -p seed ${validate.seed} && python -m elsa_hitl.nbclean book/executed/08_retain.ipynb
+      -p seed ${validate.seed} -p floor_factor ${validate.floor_factor} -p support_tol ${validate.support_tol}
+      -p support_share ${validate.support_share} -p bootstrap_resamples ${validate.bootstrap_resamples}
+      -p bootstrap_width ${validate.bootstrap_width} -p oscillation_steps ${validate.oscillation_steps}
+      -p oscillation_amplitude ${validate.oscillation_amplitude} -p oscillation_share ${validate.oscillation_share}
+      -p settle_tol ${validate.settle_tol} && python -m elsa_hitl.nbclean book/executed/08_retain.ipynb
     deps:
     - notebooks/08_retain.ipynb
     - data/transitions
@@ -339,6 +354,7 @@ stages:
     - src/elsa_hitl/learn/validate/actions.py
     - src/elsa_hitl/learn/validate/bellman.py
     - src/elsa_hitl/learn/validate/crossval.py
+    - src/elsa_hitl/learn/validate/failure.py
     - src/elsa_hitl/learn/validate/improvement.py
     - src/elsa_hitl/learn/validate/sensitivity.py
     - src/elsa_hitl/learn/validate/settings.py
@@ -412,6 +428,7 @@ stages:
     - src/elsa_hitl/learn/validate/actions.py
     - src/elsa_hitl/learn/validate/bellman.py
     - src/elsa_hitl/learn/validate/crossval.py
+    - src/elsa_hitl/learn/validate/failure.py
     - src/elsa_hitl/learn/validate/improvement.py
     - src/elsa_hitl/learn/validate/sensitivity.py
     - src/elsa_hitl/learn/validate/settings.py

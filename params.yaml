@@ -60,6 +60,15 @@ validate:
   sensitivity_rel: 0.02     # perturbation sd / feature sd (design decision 7)
   saturation_tol: 1.0e-06   # normalised distance to a bound that counts as saturated
   seed: 20240601
+  floor_factor: 10.0        # failure check 1: floored when lambda_min(S_aa) <= factor * sdp_eps
+  support_tol: 0.02         # failure check 2: share of the range beyond the visited min/max
+  support_share: 0.1        # failure check 2: flagged above this share of states off the support
+  bootstrap_resamples: 20   # failure check 3: B, OPI trainings on bootstrap resamples
+  bootstrap_width: 0.25     # failure check 3: flagged above this median 5-95 % width / range
+  oscillation_steps: 10     # failure check 4: greedy steps on the data's dynamics per block
+  oscillation_amplitude: 0.25  # failure check 4: a reversal's step exceeds this share of the range
+  oscillation_share: 0.1    # failure check 4: flagged above this share of reversing steps
+  settle_tol: 0.02          # failure check 4: settled when the last step is within this share
 
 ablations:                  # Table 7.1, one factor at a time from the `train` baseline;
   feature_weights: inverse_variance   # values separated by ';'

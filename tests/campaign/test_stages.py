@@ -4,6 +4,7 @@ stages.retain), and notebook 07's parameters: an axis always runs its own values
 from __future__ import annotations
 
 import ast
+import dataclasses
 import json
 
 import numpy as np
@@ -20,6 +21,10 @@ from tests.conftest import ROOT
 from tests.learn.synthetic import random_set
 
 SETTINGS = dict(cv_folds=2, sensitivity_rel=0.02, saturation_tol=1e-6, seed=1)
+# the failure checks at their defaults, with a 2-member bootstrap ensemble (2 trainings)
+SETTINGS |= {
+    f.name: f.default for f in dataclasses.fields(ValidationSettings) if f.name not in SETTINGS
+} | {"bootstrap_resamples": 2}
 FAST = OPIConfig(n_iterations=4)
 
 

@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import dataclasses
 import hashlib
 import json
 import shutil
@@ -14,6 +15,7 @@ import yaml
 
 from elsa_hitl.gait.extract import ExtractSettings, block_summary, extract_participant
 from elsa_hitl.learn.opi import OPIModel
+from elsa_hitl.learn.validate import ValidationSettings
 from elsa_hitl.paths import project_root
 from elsa_hitl.rawdata import RawDataError, read_raw
 from elsa_hitl.stages.acquire import run_acquire
@@ -24,6 +26,12 @@ from elsa_hitl.stages.extract_features import run_extract_features
 from elsa_hitl.stages.train import run_train
 from elsa_hitl.stages.validate import load_validation, run_validate
 from tests.conftest import ROOT
+
+FAILURE = {  # the failure checks of the validate stage at their defaults, a 2-member ensemble
+    f.name: f.default
+    for f in dataclasses.fields(ValidationSettings)
+    if f.name not in ("cv_folds", "sensitivity_rel", "saturation_tol", "seed")
+} | {"bootstrap_resamples": 2}
 
 ACQUIRE = dict(
     source="virtual",
@@ -106,7 +114,7 @@ def project(tmp_path_factory):
         "build_references": lambda: run_build_references("bundled", "1", 0.25, root=root),
         "build_transitions": lambda: run_build_transitions(5, 3.0, root=root),
         "train": lambda: run_train(**TRAIN, root=root),
-        "validate": lambda: run_validate(2, 0.02, 1e-6, 3, root=root),
+        "validate": lambda: run_validate(2, 0.02, 1e-6, 3, **FAILURE, root=root),
     }
     outputs, untouched = {}, {}
     for stage, run in runs.items():

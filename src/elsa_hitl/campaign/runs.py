@@ -78,6 +78,8 @@ def run_axis(
     The baseline's configuration is the saved baseline model's; its validation (whose arrays
     feed the figures) is the validate stage's, computed once for the whole campaign. Every
     configuration's metrics gain S_corr_baseline, corr(S, S_baseline) without the bias.
+    The variants skip the bootstrap ensemble of the failure checks (B trainings each, which
+    would multiply the campaign's cost); the other three failure checks are cheap and run.
     """
     config = baseline_model.config
     norm = fit_normalisers(data, config)
@@ -85,7 +87,9 @@ def run_axis(
     for v in variants(config, {axis.name: values}, data, norm)[1:]:
         model = train(data, v.config)
         corr = s_correlation(model.S, baseline_model.S, v.config.use_bias)
-        result = _with_metric(validate(model, data, settings), "S_corr_baseline", corr)
+        result = _with_metric(
+            validate(model, data, settings, bootstrap=False), "S_corr_baseline", corr
+        )
         out.append(VariantRun(v.name, v.value, model, result))
     base = VariantRun(
         "baseline",

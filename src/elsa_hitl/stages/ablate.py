@@ -34,6 +34,16 @@ def run_ablate(
     sensitivity_rel: float,
     saturation_tol: float,
     seed: int,
+    *,
+    floor_factor: float,
+    support_tol: float,
+    support_share: float,
+    bootstrap_resamples: int,
+    bootstrap_width: float,
+    oscillation_steps: int,
+    oscillation_amplitude: float,
+    oscillation_share: float,
+    settle_tol: float,
     root: Path | None = None,
 ) -> AblateResult:
     """Stage `ablate@<axis>`: every tested value of `axis` (its entry of the `ablations`
@@ -43,12 +53,27 @@ def run_ablate(
     validate stage saved (data/validation/baseline.npz), so the six axes never re-validate
     it. Writes each variant's model to models/ablations/<axis>/<variant folder>/ and all
     metrics (baseline first) to metrics/ablations/<axis>.json.
+
+    The keyword-only arguments are the failure checks' thresholds (the rest of the `validate`
+    section; `ValidationSettings`); the variants skip the bootstrap ensemble (`run_axis`).
     """
     if axis not in ablations:
         raise ValueError(f"ablations: no values for axis {axis!r} (given: {sorted(ablations)})")
     base = data_root(root)
     settings = ValidationSettings(
-        cv_folds=cv_folds, sensitivity_rel=sensitivity_rel, saturation_tol=saturation_tol, seed=seed
+        cv_folds=cv_folds,
+        sensitivity_rel=sensitivity_rel,
+        saturation_tol=saturation_tol,
+        seed=seed,
+        floor_factor=floor_factor,
+        support_tol=support_tol,
+        support_share=support_share,
+        bootstrap_resamples=bootstrap_resamples,
+        bootstrap_width=bootstrap_width,
+        oscillation_steps=oscillation_steps,
+        oscillation_amplitude=oscillation_amplitude,
+        oscillation_share=oscillation_share,
+        settle_tol=settle_tol,
     )
     run = run_axis(
         get_axis(axis),

@@ -45,11 +45,25 @@ def run_retain(
     sensitivity_rel: float,
     saturation_tol: float,
     seed: int,
+    *,
+    floor_factor: float,
+    support_tol: float,
+    support_share: float,
+    bootstrap_resamples: int,
+    bootstrap_width: float,
+    oscillation_steps: int,
+    oscillation_amplitude: float,
+    oscillation_share: float,
+    settle_tol: float,
     root: Path | None = None,
 ) -> RetainResult:
     """Stage `retain`: decide every axis from metrics/baseline.json and
     metrics/ablations/<axis>.json, write the decisions, then train the retained configuration
-    from the saved baseline's and validate it (models/retained/, metrics/retained.json)."""
+    from the saved baseline's and validate it (models/retained/, metrics/retained.json).
+
+    The keyword-only arguments are the failure checks' thresholds (the rest of the `validate`
+    section; `ValidationSettings`); the retained model gets all four failure checks.
+    """
     base = data_root(root)
     metrics = base / "metrics"
     baseline_metrics: Metrics = json.loads((metrics / "baseline.json").read_text())
@@ -64,7 +78,19 @@ def run_retain(
     model = train(data, config)
     model.save(base / "models" / "retained")
     settings = ValidationSettings(
-        cv_folds=cv_folds, sensitivity_rel=sensitivity_rel, saturation_tol=saturation_tol, seed=seed
+        cv_folds=cv_folds,
+        sensitivity_rel=sensitivity_rel,
+        saturation_tol=saturation_tol,
+        seed=seed,
+        floor_factor=floor_factor,
+        support_tol=support_tol,
+        support_share=support_share,
+        bootstrap_resamples=bootstrap_resamples,
+        bootstrap_width=bootstrap_width,
+        oscillation_steps=oscillation_steps,
+        oscillation_amplitude=oscillation_amplitude,
+        oscillation_share=oscillation_share,
+        settle_tol=settle_tol,
     )
     result = validate(model, data, settings)
     write_json(metrics / "retained.json", round_metrics(result.metrics))

@@ -27,13 +27,39 @@ def run_validate(
     sensitivity_rel: float,
     saturation_tol: float,
     seed: int,
+    *,
+    floor_factor: float,
+    support_tol: float,
+    support_share: float,
+    bootstrap_resamples: int,
+    bootstrap_width: float,
+    oscillation_steps: int,
+    oscillation_amplitude: float,
+    oscillation_share: float,
+    settle_tol: float,
     root: Path | None = None,
 ) -> Validation:
     """Stage `validate`: metrics/baseline.json (DVC metrics), the plot data (DVC plots) and
-    data/validation/baseline.npz (every array, so later stages reuse this validation)."""
+    data/validation/baseline.npz (every array, so later stages reuse this validation).
+
+    The keyword-only arguments are the failure checks' thresholds (the rest of the `validate`
+    section; `ValidationSettings` documents them); the bootstrap ensemble runs.
+    """
     base = data_root(root)
     settings = ValidationSettings(
-        cv_folds=cv_folds, sensitivity_rel=sensitivity_rel, saturation_tol=saturation_tol, seed=seed
+        cv_folds=cv_folds,
+        sensitivity_rel=sensitivity_rel,
+        saturation_tol=saturation_tol,
+        seed=seed,
+        floor_factor=floor_factor,
+        support_tol=support_tol,
+        support_share=support_share,
+        bootstrap_resamples=bootstrap_resamples,
+        bootstrap_width=bootstrap_width,
+        oscillation_steps=oscillation_steps,
+        oscillation_amplitude=oscillation_amplitude,
+        oscillation_share=oscillation_share,
+        settle_tol=settle_tol,
     )
     model = OPIModel.load(base / "models" / "baseline")
     data = load_transition_set(base / "transitions")

@@ -41,13 +41,39 @@ KEYS = {
     "inaccurate_solves",
 } | {k.format(p) for k in PER_PARAMETER for p in ("d_plant", "theta_trig", "tau_lim")}
 CV_KEYS = {"cv_folds", "cv_train_rmse", "cv_val_rmse", "cv_overfit_ratio"}
+FAILURE_KEYS = {
+    "failure_curvature_lambda_min",
+    "failure_curvature_floor_ratio",
+    "failure_curvature_condition",
+    "failure_curvature_direction",
+    "failure_curvature_flagged",
+    "failure_support_outside",
+    "failure_support_action_outside",
+    "failure_support_distance_median",
+    "failure_support_distance_p95",
+    "failure_support_flagged",
+    "failure_oscillation_reversals",
+    "failure_oscillation_settled",
+    "failure_oscillation_flagged",
+    "failure_flags",
+    "failure_flagged",
+} | {
+    f"failure_{k}_{p}"
+    for k in ("curvature_vector", "support_outside", "oscillation_reversals")
+    for p in ("d_plant", "theta_trig", "tau_lim")
+}
+BOOTSTRAP_KEYS = {
+    "failure_bootstrap_resamples",
+    "failure_bootstrap_width",
+    "failure_bootstrap_flagged",
+} | {f"failure_bootstrap_width_{p}" for p in ("d_plant", "theta_trig", "tau_lim")}
 
 
 def test_metrics_identical_on_rerun():
     rng = np.random.default_rng(6)
     data = random_set(rng, n_blocks=10)
     model = train(data, OPIConfig(n_iterations=5))
-    settings = ValidationSettings(cv_folds=3, seed=3)
+    settings = ValidationSettings(cv_folds=3, seed=3, bootstrap_resamples=2)
     a = validate(model, data, settings).metrics
     b = validate(model, data, settings).metrics
     assert a == b
@@ -57,13 +83,22 @@ def test_metrics_identical_on_rerun():
 def test_metric_keys_and_arrays():
     data = random_set(np.random.default_rng(22), n_blocks=10)
     model = train(data, OPIConfig(n_iterations=4))
-    settings = ValidationSettings(cv_folds=3, seed=3)
-    without = validate(model, data, settings, cv=False)
-    assert set(without.metrics) == KEYS and without.cv is None
+    settings = ValidationSettings(cv_folds=3, seed=3, bootstrap_resamples=2)
+    without = validate(model, data, settings, cv=False, bootstrap=False)
+    assert set(without.metrics) == KEYS | FAILURE_KEYS and without.cv is None
     with_cv = validate(model, data, settings)
-    assert set(with_cv.metrics) == KEYS | CV_KEYS and len(with_cv.cv or []) == 3
-    assert with_cv.metrics["cv_folds"] == 3
-    assert {k: with_cv.metrics[k] for k in KEYS} == without.metrics
+    assert set(with_cv.metrics) == KEYS | CV_KEYS | FAILURE_KEYS | BOOTSTRAP_KEYS
+    assert len(with_cv.cv or []) == 3 and with_cv.metrics["cv_folds"] == 3
+    assert with_cv.metrics["failure_bootstrap_resamples"] == 2
+    shared = set(without.metrics) - {"failure_flags", "failure_flagged"}
+    assert {k: with_cv.metrics[k] for k in shared} == {k: without.metrics[k] for k in shared}
+    flagged = with_cv.metrics["failure_flagged"]
+    assert with_cv.metrics["failure_flags"] == len(flagged)
+    assert flagged == [
+        n
+        for n in ("curvature", "support", "bootstrap", "oscillation")
+        if with_cv.metrics[f"failure_{n}_flagged"]
+    ]
     n_states = sum(len(s) for s in data.states)
     n_cur = sum(len(data.states[k]) for k in data.pairs[:, 0])
     assert without.actions.shape == (n_states, 3) and without.data_actions.shape == (n_cur, 3)

@@ -17,7 +17,12 @@ frozen dataclass whose `metrics()` gives its entries of `Validation.metrics`:
   (0.02 sd_i)^2) with sd_i the empirical sd of feature i, seeded;
 * `crossval`: k-fold cross-validation grouped by real transition, a fresh OPI fit per fold
   with normalisers and cost shift from the training folds; train and validation RMSE and the
-  overfit ratio validation / training.
+  overfit ratio validation / training;
+* `failure`: four checks that see a failing policy without ground truth (S_aa's curvature at
+  the SDP floor, greedy next parameters off the data's support, bootstrap-ensemble
+  disagreement, oscillation of the greedy map on the data's dynamics), each flagged against a
+  threshold of `ValidationSettings`: the `failure_...` metrics, `failure_flags` and
+  `failure_flagged`.
 """
 
 from __future__ import annotations
@@ -38,6 +43,7 @@ from elsa_hitl.learn.validate.crossval import (
     fold_assignment,
     grouped_cross_validation,
 )
+from elsa_hitl.learn.validate.failure import FailureChecks, failure_checks
 from elsa_hitl.learn.validate.improvement import (
     ImprovementError,
     PolicyImprovement,
@@ -52,6 +58,7 @@ __all__ = [
     "ActionDistribution",
     "BellmanConsistency",
     "CrossValidation",
+    "FailureChecks",
     "ImprovementError",
     "PolicyImprovement",
     "Sensitivity",
@@ -60,6 +67,7 @@ __all__ = [
     "action_distribution",
     "bellman_metrics",
     "cross_validate",
+    "failure_checks",
     "fold_assignment",
     "grouped_cross_validation",
     "model_metrics",
@@ -104,14 +112,21 @@ def model_metrics(model: OPIModel) -> dict[str, Any]:
 
 
 def validate(
-    model: OPIModel, data: TransitionSet, settings: ValidationSettings, cv: bool = True
+    model: OPIModel,
+    data: TransitionSet,
+    settings: ValidationSettings,
+    cv: bool = True,
+    bootstrap: bool = True,
 ) -> Validation:
-    """Every diagnostic of Section 6.5 for one model (see the module docstring)."""
+    """Every diagnostic of Section 6.5 for one model, and the failure checks (see the module
+    docstring). `cv=False` skips the cross-validation, `bootstrap=False` the bootstrap
+    ensemble (failure check 3); each costs trainings (cv_folds, bootstrap_resamples)."""
     bell = bellman_metrics(model, data)
     acts = action_distribution(model, data, settings.saturation_tol)
     improvement = policy_improvement(model, acts)
     sens = sensitivity(model, acts, settings)
     folds = grouped_cross_validation(data, model.config, settings) if cv else None
+    failure = failure_checks(model, data, settings, acts, bootstrap=bootstrap)
     metrics = {
         **bell.metrics(),
         **improvement.metrics(),
@@ -119,6 +134,7 @@ def validate(
         **model_metrics(model),
         **acts.metrics(),
         **(folds.metrics() if folds else {}),
+        **failure.metrics(),
     }
     scale = model.normalisers.action_scale
     return Validation(

@@ -240,3 +240,23 @@ def assert_landed_baseline_flagged(base: Path) -> None:
     assert checks.curvature.direction == "d_plant"
     assert checks.support.outside[:, 0].mean() > 0.5
     assert checks.oscillation.reversal_share[0] > 0.5
+
+
+def test_failure_table_reads_the_metrics_and_states_each_verdict():
+    from elsa_hitl.learn.validate.failure import failure_table
+
+    settings = ValidationSettings()
+    metrics = {
+        "failure_curvature_lambda_min": 1.004e-6,
+        "failure_curvature_floor_ratio": 1.004,
+        "failure_curvature_direction": "d_plant",
+        "failure_curvature_flagged": True,
+        "failure_oscillation_reversals": 0.0,
+        "failure_oscillation_settled": 1.0,
+        "failure_oscillation_flagged": False,
+    }
+    table = failure_table(metrics, settings)
+    assert list(table["check"]) == ["curvature of S_aa", "oscillation of the greedy map"]
+    assert list(table["flagged"]) == ["yes", "no"]
+    assert "1 x sdp_eps, along d_plant" in table["this model"].iloc[0]
+    assert "100 % of runs settle" in table["this model"].iloc[1]

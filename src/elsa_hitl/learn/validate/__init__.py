@@ -94,6 +94,8 @@ class Validation:
     """The dataset's action of each current state, physical units, shape (n_cur, 3)."""
     cv: list[dict[str, Any]] | None = None
     """Per-fold results of the grouped cross-validation (None without CV)."""
+    settings: ValidationSettings | None = None
+    """The settings the diagnostics ran with (their thresholds, for reading the verdicts)."""
 
 
 def model_metrics(model: OPIModel) -> dict[str, Any]:
@@ -144,4 +146,5 @@ def validate(
         actions=acts.greedy * scale,
         data_actions=acts.data_actions * scale,
         cv=folds.folds if folds else None,
+        settings=settings,
     )

@@ -37,6 +37,7 @@ from dataclasses import dataclass
 from typing import Any
 
 import numpy as np
+import pandas as pd
 from numpy.typing import NDArray
 
 from elsa_hitl.device import TUNED_PARAMETERS
@@ -357,3 +358,56 @@ def failure_checks(
         oscillation=oscillation(model, data, settings),
         bootstrap=bootstrap_ensemble(model, data, settings) if bootstrap else None,
     )
+
+
+def failure_table(metrics: dict[str, Any], settings: ValidationSettings) -> pd.DataFrame:
+    """The four checks as a reader's table from a model's `Validation.metrics`: one row per
+    check that ran, with what was measured, the threshold that flags it and the verdict."""
+    rows: list[tuple[str, str, str, bool]] = []
+    if "failure_curvature_lambda_min" in metrics:
+        rows.append(
+            (
+                "curvature of S_aa",
+                f"smallest eigenvalue {metrics['failure_curvature_lambda_min']:.3g} = "
+                f"{metrics['failure_curvature_floor_ratio']:.3g} x sdp_eps, along "
+                f"{metrics['failure_curvature_direction']}",
+                f"<= {settings.floor_factor:g} x sdp_eps",
+                bool(metrics["failure_curvature_flagged"]),
+            )
+        )
+    if "failure_support_outside" in metrics:
+        rows.append(
+            (
+                "greedy step off the data",
+                f"{100 * metrics['failure_support_outside']:.1f} % of states' next parameters "
+                "outside the visited range",
+                f"> {100 * settings.support_share:g} % of states",
+                bool(metrics["failure_support_flagged"]),
+            )
+        )
+    if "failure_bootstrap_width" in metrics:
+        widths = ", ".join(
+            f"{name} {metrics[f'failure_bootstrap_width_{name}']:.2f}" for name in TUNED_PARAMETERS
+        )
+        rows.append(
+            (
+                f"bootstrap ensemble ({metrics['failure_bootstrap_resamples']} refits)",
+                f"median 5-95 % width of the recommendation, share of the range: {widths}",
+                f"> {settings.bootstrap_width:g} for some parameter",
+                bool(metrics["failure_bootstrap_flagged"]),
+            )
+        )
+    if "failure_oscillation_reversals" in metrics:
+        rows.append(
+            (
+                "oscillation of the greedy map",
+                f"{100 * metrics['failure_oscillation_reversals']:.0f} % of steps reverse by "
+                f"more than {100 * settings.oscillation_amplitude:g} % of the range; "
+                f"{100 * metrics['failure_oscillation_settled']:.0f} % of runs settle",
+                f"> {100 * settings.oscillation_share:g} % of steps",
+                bool(metrics["failure_oscillation_flagged"]),
+            )
+        )
+    table = pd.DataFrame(rows, columns=["check", "this model", "flagged when", "flagged"])
+    table["flagged"] = table["flagged"].map({True: "yes", False: "no"})
+    return table

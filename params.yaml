@@ -110,4 +110,4 @@ closed_loop:                # the closed-loop study on the virtual cohort (stage
   n_boot: 2000              # bootstrap resamples
   scheduler: ""             # Dask scheduler address; "" uses DASK_SCHEDULER_ADDRESS, else a LocalCluster
   workers: 2                # LocalCluster worker processes (0: in-process, no Dask)
-  chunk: 10                 # (participant, seed) episodes per Dask task, walked in one batch
+  chunk: 30                 # (participant, seed) episodes per Dask task, walked in one batch

@@ -69,18 +69,19 @@ def main() -> None:
     with threadpool_limits(1):
         # 2. environment
         p = np.array([0.25, 7.0, 35.0])
+        prev = np.array([0.1, 9.0, 45.0])  # a preceding block: the carry-over anchor is walked
         walk(members[0], p, np.random.default_rng(0))  # warm the member's caches
         t = time.perf_counter()
         for i in range(3):
-            walk(members[0], p, np.random.default_rng(i), None, i, 50)
+            walk(members[0], p, np.random.default_rng(i), prev, i, 50)
         one = (time.perf_counter() - t) / 3
-        B = 10
+        B = 15  # the default study's batch: 60 episodes in 4 tasks
         t = time.perf_counter()
         walk_many(
-            [members[0]] * B,
+            [members[i % len(members)] for i in range(B)],
             np.tile(p, (B, 1)),
             [np.random.default_rng(i) for i in range(B)],
-            None,
+            np.tile(prev, (B, 1)),
             3,
             50,
         )

@@ -78,7 +78,7 @@ class ClosedLoopSettings:
     """Dask scheduler address; empty: DASK_SCHEDULER_ADDRESS, else a LocalCluster."""
     workers: int = 2
     """LocalCluster worker processes (0: no Dask, in-process)."""
-    chunk: int = 10
+    chunk: int = 30
     """Most (participant, seed) episodes per Dask task, walked in lockstep (the environment is
     vectorised over blocks); fewer when needed to give each worker two tasks. The numbers do
     not depend on it."""

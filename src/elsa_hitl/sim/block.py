@@ -21,7 +21,11 @@ from elsa_hitl.device import TABLE_5_2
 from elsa_hitl.healthy import bundled_healthy_curves, stance_shapes
 from elsa_hitl.sim.ankle_model import CycleInputs, CycleTrajectories
 from elsa_hitl.sim.config import CORRUPTIONS, VirtualParticipantConfig
-from elsa_hitl.sim.cycles import _cycle_inputs, _cycle_truth, _integrate, noise_free_block_scores
+from elsa_hitl.sim.cycles import (
+    _cycle_inputs,
+    _cycle_truth,
+    integrate_with_scores,
+)
 from elsa_hitl.sim.ratings import FeltGait, noise_free_scores, rate_block
 
 FloatArray = NDArray[np.float64]
@@ -224,13 +228,20 @@ def simulate_blocks(
         n_arr = np.broadcast_to(np.asarray(n_blocks, dtype=int), (n_b,))
     shapes = stance_shapes(bundled_healthy_curves())
     plans = [_plan_block(cfgs[i], rngs[i], p[i], int(k_arr[i]), int(n_arr[i])) for i in range(n_b)]
-    trajs = _integrate([pl.inputs for pl in plans], cfgs, shapes)
-    # carry-over anchors: the noise-free scores at the previous block's parameters
-    has_prev = np.isfinite(prev).all(axis=1)
-    anchors: dict[int, tuple[float, float]] = {}
-    for j in np.flatnonzero(has_prev).tolist():
-        c_prev, a_prev = noise_free_block_scores(cfgs[j], prev[j][None, :])
-        anchors[j] = (float(c_prev[0]), float(a_prev[0]))
+    # the blocks' cycles and the carry-over anchors (the noise-free scores at each block's
+    # previous parameters) in one integration, each exactly as its own call
+    with_prev = np.flatnonzero(np.isfinite(prev).all(axis=1)).tolist()
+    trajs, scores = integrate_with_scores(
+        [pl.inputs for pl in plans],
+        cfgs,
+        [cfgs[j] for j in with_prev],
+        [prev[j][None, :] for j in with_prev],
+        shapes,
+    )
+    anchors = {
+        j: (float(c_prev[0]), float(a_prev[0]))
+        for j, (c_prev, a_prev) in zip(with_prev, scores, strict=True)
+    }
     out = []
     for i in range(n_b):
         table, cyc, felt = _finish_block(plans[i], trajs[i], rngs[i])

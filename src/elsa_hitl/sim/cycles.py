@@ -294,7 +294,34 @@ def noise_free_block_scores(
 ) -> tuple[FloatArray, FloatArray]:
     """Noise-free comfort and assistance [points] at each p (m, 3): the latent scores of the
     rating model on the nominal cycle's felt gait (no carry-over, no noise, no rounding)."""
-    p = np.atleast_2d(np.asarray(parameters, dtype=float))
-    tr = nominal_cycle_truth(cfg, p)
-    felt = FeltGait(tr["drop_deg"], tr["onset_pct"], tr["energy_j_per_kg"])
-    return noise_free_scores(p, felt, cfg.preference, cfg.scale)
+    return noise_free_block_scores_many([cfg], [parameters])[0]
+
+
+def noise_free_block_scores_many(
+    cfgs: list[VirtualParticipantConfig], parameters: list[ArrayLike]
+) -> list[tuple[FloatArray, FloatArray]]:
+    """`noise_free_block_scores` of several participants (parameters[i] (m_i, 3) for cfgs[i])
+    in one vectorised integration; each result equals its own call (`_integrate`)."""
+    return integrate_with_scores([], [], cfgs, parameters)[1]
+
+
+def integrate_with_scores(
+    inputs: list[CycleInputs],
+    cfgs: list[VirtualParticipantConfig],
+    score_cfgs: list[VirtualParticipantConfig],
+    score_parameters: list[ArrayLike],
+    shapes: StanceShapes | None = None,
+) -> tuple[list[CycleTrajectories], list[tuple[FloatArray, FloatArray]]]:
+    """`_integrate(inputs, cfgs)` and `noise_free_block_scores(score_cfgs[i],
+    score_parameters[i])` for every i, all cycles in one vectorised integration (the stance
+    loop's cost per time step is shared); every number equals that of its own call."""
+    shapes = shapes or stance_shapes(bundled_healthy_curves())
+    ps = [np.atleast_2d(np.asarray(p, dtype=float)) for p in score_parameters]
+    nominal = [_nominal_inputs(cfg, p) for cfg, p in zip(score_cfgs, ps, strict=True)]
+    trajs = _integrate([*inputs, *nominal], [*cfgs, *score_cfgs], shapes)
+    scores = []
+    for cfg, p, inp, traj in zip(score_cfgs, ps, nominal, trajs[len(inputs) :], strict=True):
+        tr = _absent_push_off(traj, inp, _cycle_truth(traj, inp, cfg.gait.mass_kg))
+        felt = FeltGait(tr["drop_deg"], tr["onset_pct"], tr["energy_j_per_kg"])
+        scores.append(noise_free_scores(p, felt, cfg.preference, cfg.scale))
+    return trajs[: len(inputs)], scores

@@ -253,7 +253,17 @@ def test_tracked_outputs_equal_the_committed_files(project):
         if name.endswith(".gitignore") or name == STUDY_METRICS:
             continue  # the DAG test runs a smaller study than the committed one
         ours, committed = (proj / name).read_text(), (ROOT / name).read_text()
-        if Path(name).name.startswith("baseline"):
+        if name.endswith("baseline.json"):
+            # exact, but for the bootstrap ensemble's widths: quantiles over 20 refits, each
+            # an SDP solve whose last digits may move between machines
+            mine, theirs = json.loads(ours), json.loads(committed)
+            boot = {k for k in theirs if k.startswith("failure_bootstrap_")}
+            assert set(mine) == set(theirs), f"{name}: other keys than the committed file"
+            for key in set(theirs) - boot:
+                assert mine[key] == theirs[key], f"{name}: {key} differs from the committed file"
+            for key in boot:
+                assert mine[key] == pytest.approx(theirs[key], rel=2e-2), f"{name}: {key} moved"
+        elif Path(name).name.startswith("baseline"):
             assert ours == committed, f"{name} differs from the committed file"
         else:
             a, b = _numbers(ours), _numbers(committed)

@@ -5,6 +5,7 @@ acquire stage again reproduces byte-identical outputs (same hashes in dvc.lock);
 notebooks carry no timestamps.
 """
 
+import html
 import json
 import os
 import re
@@ -164,7 +165,9 @@ def test_closed_loop_study_runs_in_the_dag(project):
     assert "thesis OPI" in metrics["headline"] and metrics["oracle.final_regret_median"] == 0
     first_clause = metrics["headline"].split(";")[0]
     for page in ("13_compare.html", "../intro.html"):
-        assert first_clause in (proj / "book" / "_build" / "html" / "executed" / page).read_text()
+        text = (proj / "book" / "_build" / "html" / "executed" / page).read_text()
+        # as a reader sees it: entities decoded, Sphinx's typographic apostrophes plain
+        assert first_clause in html.unescape(text).replace("\u2019", "'"), page
 
 
 def test_executed_notebooks_have_no_errors_or_timestamps(project):

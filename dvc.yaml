@@ -152,8 +152,8 @@ stages:
       ${train.tol} -p lambda_h ${train.lambda_h} -p alpha ${train.alpha} -p feature_weights '${train.feature_weights}'
       -p R_a_per_dim_scale '${train.R_a_per_dim_scale}' -p sdp_eps ${train.sdp_eps} -p lambda_reg ${train.lambda_reg}
       -p cost_shift_margin ${train.cost_shift_margin} -p use_bias ${train.use_bias} -p reward_on '${train.reward_on}'
-      -p state_scaling '${train.state_scaling}' -p small_dataset_transitions ${train.small_dataset_transitions}
-      && python -m elsa_hitl.nbclean book/executed/05_train.ipynb
+      -p state_scaling '${train.state_scaling}' -p state '${train.state}' -p step_limit ${train.step_limit}
+      -p small_dataset_transitions ${train.small_dataset_transitions} && python -m elsa_hitl.nbclean book/executed/05_train.ipynb
     deps:
     - notebooks/05_train.ipynb
     - data/transitions
@@ -182,6 +182,85 @@ stages:
     - data/models/baseline
     - data/models/small_dataset
     - book/executed/05_train.ipynb
+  default_opi:
+    cmd: mkdir -p book/executed data/models data/metrics && papermill --log-level WARNING notebooks/15_default_opi.ipynb
+      book/executed/15_default_opi.ipynb -p gamma ${default_opi.gamma} -p n_iterations ${default_opi.n_iterations}
+      -p tol ${default_opi.tol} -p lambda_h ${default_opi.lambda_h} -p alpha ${default_opi.alpha} -p feature_weights
+      '${default_opi.feature_weights}' -p R_a_per_dim_scale '${default_opi.R_a_per_dim_scale}' -p sdp_eps
+      ${default_opi.sdp_eps} -p lambda_reg ${default_opi.lambda_reg} -p cost_shift_margin ${default_opi.cost_shift_margin}
+      -p use_bias ${default_opi.use_bias} -p reward_on '${default_opi.reward_on}' -p state_scaling '${default_opi.state_scaling}'
+      -p state '${default_opi.state}' -p step_limit ${default_opi.step_limit} && python -m elsa_hitl.nbclean
+      book/executed/15_default_opi.ipynb
+    deps:
+    - notebooks/15_default_opi.ipynb
+    - data/transitions
+    - data/models/baseline
+    - data/validation
+    - data/closed_loop/cohort
+    - src/elsa_hitl/device.py
+    - src/elsa_hitl/evaluation/one_step.py
+    - src/elsa_hitl/figures/diagnosis.py
+    - src/elsa_hitl/figures/opi.py
+    - src/elsa_hitl/figures/style.py
+    - src/elsa_hitl/gait/features.py
+    - src/elsa_hitl/healthy.py
+    - src/elsa_hitl/learn/config.py
+    - src/elsa_hitl/learn/opi/__init__.py
+    - src/elsa_hitl/learn/opi/costs.py
+    - src/elsa_hitl/learn/opi/evaluation.py
+    - src/elsa_hitl/learn/opi/improvement.py
+    - src/elsa_hitl/learn/opi/loop.py
+    - src/elsa_hitl/learn/opi/model.py
+    - src/elsa_hitl/learn/opi/quadratic.py
+    - src/elsa_hitl/learn/opi/scaling.py
+    - src/elsa_hitl/learn/reward.py
+    - src/elsa_hitl/learn/transitions.py
+    - src/elsa_hitl/learn/validate/__init__.py
+    - src/elsa_hitl/learn/validate/actions.py
+    - src/elsa_hitl/learn/validate/bellman.py
+    - src/elsa_hitl/learn/validate/crossval.py
+    - src/elsa_hitl/learn/validate/failure.py
+    - src/elsa_hitl/learn/validate/improvement.py
+    - src/elsa_hitl/learn/validate/sensitivity.py
+    - src/elsa_hitl/learn/validate/settings.py
+    - src/elsa_hitl/nbclean.py
+    - src/elsa_hitl/paths.py
+    - src/elsa_hitl/rawdata/__init__.py
+    - src/elsa_hitl/rawdata/contract.py
+    - src/elsa_hitl/rawdata/csvfiles.py
+    - src/elsa_hitl/rawdata/read.py
+    - src/elsa_hitl/rawdata/validate.py
+    - src/elsa_hitl/rawdata/write.py
+    - src/elsa_hitl/resources/ankle_torque_quesada2016_falisse.csv
+    - src/elsa_hitl/resources/healthy_ankle_moreira2021_P1_1kmh.csv
+    - src/elsa_hitl/resources/references_moreira2021_P1.csv
+    - src/elsa_hitl/sim/ankle_model.py
+    - src/elsa_hitl/sim/ankle_phases.py
+    - src/elsa_hitl/sim/ankle_stance.py
+    - src/elsa_hitl/sim/block.py
+    - src/elsa_hitl/sim/cohort.py
+    - src/elsa_hitl/sim/config.py
+    - src/elsa_hitl/sim/cycles.py
+    - src/elsa_hitl/sim/participant.py
+    - src/elsa_hitl/sim/protocol.py
+    - src/elsa_hitl/sim/ratings.py
+    - src/elsa_hitl/sim/recording.py
+    - src/elsa_hitl/sim/truth.py
+    - src/elsa_hitl/stages/common.py
+    - src/elsa_hitl/stages/default_opi.py
+    - src/elsa_hitl/stages/validate.py
+    params:
+    - default_opi
+    outs:
+    - data/models/default_opi
+    - book/executed/15_default_opi.ipynb
+    - data/metrics/default_opi_one_step.csv:
+        cache: false
+    metrics:
+    - data/metrics/default_opi.json:
+        cache: false
+    - data/metrics/default_opi_one_step.json:
+        cache: false
   validate:
     cmd: mkdir -p book/executed data/metrics data/validation && papermill --log-level WARNING notebooks/06_validate.ipynb
       book/executed/06_validate.ipynb -p cv_folds ${validate.cv_folds} -p sensitivity_rel ${validate.sensitivity_rel}
@@ -451,6 +530,8 @@ stages:
       -p threshold ${closed_loop.threshold} -p lambda_h ${closed_loop.lambda_h} -p alpha ${closed_loop.alpha}
       -p feature_weights '${closed_loop.feature_weights}' -p thesis_opi_exploration ${closed_loop.thesis_opi_exploration}
       -p iterated_opi_exploration ${closed_loop.iterated_opi_exploration} -p iterated_opi_every ${closed_loop.iterated_opi_every}
+      -p default_opi_exploration ${closed_loop.default_opi_exploration} -p default_opi_every ${closed_loop.default_opi_every}
+      -p deployment_exploration ${closed_loop.deployment_exploration} -p deployment_blocks ${closed_loop.deployment_blocks}
       -p gp_bo_initial ${closed_loop.gp_bo_initial} -p gp_bo_xi ${closed_loop.gp_bo_xi} -p gp_bo_candidates
       ${closed_loop.gp_bo_candidates} -p cma_sigma0 ${closed_loop.cma_sigma0} -p cma_popsize ${closed_loop.cma_popsize}
       -p dataset_sizes '${closed_loop.dataset_sizes}' -p dataset_deployed ${closed_loop.dataset_deployed}
@@ -537,7 +618,9 @@ stages:
         -p seed ${closed_loop.seed} -p threshold ${closed_loop.threshold} -p lambda_h ${closed_loop.lambda_h}
         -p alpha ${closed_loop.alpha} -p feature_weights '${closed_loop.feature_weights}' -p thesis_opi_exploration
         ${closed_loop.thesis_opi_exploration} -p iterated_opi_exploration ${closed_loop.iterated_opi_exploration}
-        -p iterated_opi_every ${closed_loop.iterated_opi_every} -p gp_bo_initial ${closed_loop.gp_bo_initial}
+        -p iterated_opi_every ${closed_loop.iterated_opi_every} -p default_opi_exploration ${closed_loop.default_opi_exploration}
+        -p default_opi_every ${closed_loop.default_opi_every} -p deployment_exploration ${closed_loop.deployment_exploration}
+        -p deployment_blocks ${closed_loop.deployment_blocks} -p gp_bo_initial ${closed_loop.gp_bo_initial}
         -p gp_bo_xi ${closed_loop.gp_bo_xi} -p gp_bo_candidates ${closed_loop.gp_bo_candidates} -p cma_sigma0
         ${closed_loop.cma_sigma0} -p cma_popsize ${closed_loop.cma_popsize} -p dataset_sizes '${closed_loop.dataset_sizes}'
         -p dataset_deployed ${closed_loop.dataset_deployed} -p dataset_seeds ${closed_loop.dataset_seeds}
@@ -608,6 +691,86 @@ stages:
       outs:
       - data/closed_loop/runs/${item}
       - book/executed/11_closed_loop_${item}.ipynb
+  closed_loop_default_opi:
+    cmd: mkdir -p book/executed data/closed_loop/runs && papermill --log-level WARNING notebooks/11_closed_loop.ipynb
+      book/executed/11_closed_loop_default_opi.ipynb -p strategy 'default_opi' -p participants ${closed_loop.participants}
+      -p seeds ${closed_loop.seeds} -p budget ${closed_loop.budget} -p cohort_seed ${closed_loop.cohort_seed}
+      -p seed ${closed_loop.seed} -p threshold ${closed_loop.threshold} -p lambda_h ${closed_loop.lambda_h}
+      -p alpha ${closed_loop.alpha} -p feature_weights '${closed_loop.feature_weights}' -p thesis_opi_exploration
+      ${closed_loop.thesis_opi_exploration} -p iterated_opi_exploration ${closed_loop.iterated_opi_exploration}
+      -p iterated_opi_every ${closed_loop.iterated_opi_every} -p default_opi_exploration ${closed_loop.default_opi_exploration}
+      -p default_opi_every ${closed_loop.default_opi_every} -p deployment_exploration ${closed_loop.deployment_exploration}
+      -p deployment_blocks ${closed_loop.deployment_blocks} -p gp_bo_initial ${closed_loop.gp_bo_initial}
+      -p gp_bo_xi ${closed_loop.gp_bo_xi} -p gp_bo_candidates ${closed_loop.gp_bo_candidates} -p cma_sigma0
+      ${closed_loop.cma_sigma0} -p cma_popsize ${closed_loop.cma_popsize} -p dataset_sizes '${closed_loop.dataset_sizes}'
+      -p dataset_deployed ${closed_loop.dataset_deployed} -p dataset_seeds ${closed_loop.dataset_seeds}
+      -p interval ${closed_loop.interval} -p n_boot ${closed_loop.n_boot} -p scheduler '${closed_loop.scheduler}'
+      -p workers ${closed_loop.workers} -p chunk ${closed_loop.chunk} && python -m elsa_hitl.nbclean book/executed/11_closed_loop_default_opi.ipynb
+    deps:
+    - notebooks/11_closed_loop.ipynb
+    - data/closed_loop/cohort
+    - data/models/default_opi
+    - src/elsa_hitl/device.py
+    - src/elsa_hitl/evaluation/closed_loop.py
+    - src/elsa_hitl/evaluation/dataset_size.py
+    - src/elsa_hitl/evaluation/environment.py
+    - src/elsa_hitl/evaluation/episodes.py
+    - src/elsa_hitl/evaluation/metrics.py
+    - src/elsa_hitl/evaluation/strategies/__init__.py
+    - src/elsa_hitl/evaluation/strategies/base.py
+    - src/elsa_hitl/evaluation/strategies/bo.py
+    - src/elsa_hitl/evaluation/strategies/cmaes.py
+    - src/elsa_hitl/evaluation/strategies/opi.py
+    - src/elsa_hitl/evaluation/strategies/simple.py
+    - src/elsa_hitl/evaluation/study.py
+    - src/elsa_hitl/figures/closed_loop.py
+    - src/elsa_hitl/figures/style.py
+    - src/elsa_hitl/gait/events.py
+    - src/elsa_hitl/gait/extract.py
+    - src/elsa_hitl/gait/features.py
+    - src/elsa_hitl/gait/references.py
+    - src/elsa_hitl/healthy.py
+    - src/elsa_hitl/learn/config.py
+    - src/elsa_hitl/learn/opi/__init__.py
+    - src/elsa_hitl/learn/opi/costs.py
+    - src/elsa_hitl/learn/opi/evaluation.py
+    - src/elsa_hitl/learn/opi/improvement.py
+    - src/elsa_hitl/learn/opi/loop.py
+    - src/elsa_hitl/learn/opi/model.py
+    - src/elsa_hitl/learn/opi/quadratic.py
+    - src/elsa_hitl/learn/opi/scaling.py
+    - src/elsa_hitl/learn/reward.py
+    - src/elsa_hitl/learn/transitions.py
+    - src/elsa_hitl/nbclean.py
+    - src/elsa_hitl/paths.py
+    - src/elsa_hitl/rawdata/__init__.py
+    - src/elsa_hitl/rawdata/contract.py
+    - src/elsa_hitl/rawdata/csvfiles.py
+    - src/elsa_hitl/rawdata/read.py
+    - src/elsa_hitl/rawdata/validate.py
+    - src/elsa_hitl/rawdata/write.py
+    - src/elsa_hitl/resources/ankle_torque_quesada2016_falisse.csv
+    - src/elsa_hitl/resources/healthy_ankle_moreira2021_P1_1kmh.csv
+    - src/elsa_hitl/resources/references_moreira2021_P1.csv
+    - src/elsa_hitl/sim/ankle_model.py
+    - src/elsa_hitl/sim/ankle_phases.py
+    - src/elsa_hitl/sim/ankle_stance.py
+    - src/elsa_hitl/sim/block.py
+    - src/elsa_hitl/sim/cohort.py
+    - src/elsa_hitl/sim/config.py
+    - src/elsa_hitl/sim/cycles.py
+    - src/elsa_hitl/sim/participant.py
+    - src/elsa_hitl/sim/protocol.py
+    - src/elsa_hitl/sim/ratings.py
+    - src/elsa_hitl/sim/recording.py
+    - src/elsa_hitl/sim/truth.py
+    - src/elsa_hitl/stages/closed_loop.py
+    - src/elsa_hitl/stages/common.py
+    params:
+    - closed_loop
+    outs:
+    - data/closed_loop/runs/default_opi
+    - book/executed/11_closed_loop_default_opi.ipynb
   dataset_size:
     cmd: mkdir -p book/executed data/closed_loop && papermill --log-level WARNING notebooks/12_dataset_size.ipynb
       book/executed/12_dataset_size.ipynb -p participants ${closed_loop.participants} -p seeds ${closed_loop.seeds}
@@ -615,6 +778,8 @@ stages:
       -p threshold ${closed_loop.threshold} -p lambda_h ${closed_loop.lambda_h} -p alpha ${closed_loop.alpha}
       -p feature_weights '${closed_loop.feature_weights}' -p thesis_opi_exploration ${closed_loop.thesis_opi_exploration}
       -p iterated_opi_exploration ${closed_loop.iterated_opi_exploration} -p iterated_opi_every ${closed_loop.iterated_opi_every}
+      -p default_opi_exploration ${closed_loop.default_opi_exploration} -p default_opi_every ${closed_loop.default_opi_every}
+      -p deployment_exploration ${closed_loop.deployment_exploration} -p deployment_blocks ${closed_loop.deployment_blocks}
       -p gp_bo_initial ${closed_loop.gp_bo_initial} -p gp_bo_xi ${closed_loop.gp_bo_xi} -p gp_bo_candidates
       ${closed_loop.gp_bo_candidates} -p cma_sigma0 ${closed_loop.cma_sigma0} -p cma_popsize ${closed_loop.cma_popsize}
       -p dataset_sizes '${closed_loop.dataset_sizes}' -p dataset_deployed ${closed_loop.dataset_deployed}
@@ -686,6 +851,90 @@ stages:
     outs:
     - data/closed_loop/dataset_size
     - book/executed/12_dataset_size.ipynb
+  deployment:
+    cmd: mkdir -p book/executed data/closed_loop data/metrics && papermill --log-level WARNING notebooks/16_deployment.ipynb
+      book/executed/16_deployment.ipynb -p participants ${closed_loop.participants} -p seeds ${closed_loop.seeds}
+      -p budget ${closed_loop.budget} -p cohort_seed ${closed_loop.cohort_seed} -p seed ${closed_loop.seed}
+      -p threshold ${closed_loop.threshold} -p lambda_h ${closed_loop.lambda_h} -p alpha ${closed_loop.alpha}
+      -p feature_weights '${closed_loop.feature_weights}' -p thesis_opi_exploration ${closed_loop.thesis_opi_exploration}
+      -p iterated_opi_exploration ${closed_loop.iterated_opi_exploration} -p iterated_opi_every ${closed_loop.iterated_opi_every}
+      -p default_opi_exploration ${closed_loop.default_opi_exploration} -p default_opi_every ${closed_loop.default_opi_every}
+      -p deployment_exploration ${closed_loop.deployment_exploration} -p deployment_blocks ${closed_loop.deployment_blocks}
+      -p gp_bo_initial ${closed_loop.gp_bo_initial} -p gp_bo_xi ${closed_loop.gp_bo_xi} -p gp_bo_candidates
+      ${closed_loop.gp_bo_candidates} -p cma_sigma0 ${closed_loop.cma_sigma0} -p cma_popsize ${closed_loop.cma_popsize}
+      -p dataset_sizes '${closed_loop.dataset_sizes}' -p dataset_deployed ${closed_loop.dataset_deployed}
+      -p dataset_seeds ${closed_loop.dataset_seeds} -p interval ${closed_loop.interval} -p n_boot ${closed_loop.n_boot}
+      -p scheduler '${closed_loop.scheduler}' -p workers ${closed_loop.workers} -p chunk ${closed_loop.chunk}
+      && python -m elsa_hitl.nbclean book/executed/16_deployment.ipynb
+    deps:
+    - notebooks/16_deployment.ipynb
+    - data/closed_loop/cohort
+    - data/models/default_opi
+    - src/elsa_hitl/device.py
+    - src/elsa_hitl/evaluation/closed_loop.py
+    - src/elsa_hitl/evaluation/dataset_size.py
+    - src/elsa_hitl/evaluation/environment.py
+    - src/elsa_hitl/evaluation/episodes.py
+    - src/elsa_hitl/evaluation/metrics.py
+    - src/elsa_hitl/evaluation/strategies/__init__.py
+    - src/elsa_hitl/evaluation/strategies/base.py
+    - src/elsa_hitl/evaluation/strategies/bo.py
+    - src/elsa_hitl/evaluation/strategies/cmaes.py
+    - src/elsa_hitl/evaluation/strategies/opi.py
+    - src/elsa_hitl/evaluation/strategies/simple.py
+    - src/elsa_hitl/evaluation/study.py
+    - src/elsa_hitl/figures/closed_loop.py
+    - src/elsa_hitl/figures/style.py
+    - src/elsa_hitl/gait/events.py
+    - src/elsa_hitl/gait/extract.py
+    - src/elsa_hitl/gait/features.py
+    - src/elsa_hitl/gait/references.py
+    - src/elsa_hitl/healthy.py
+    - src/elsa_hitl/learn/config.py
+    - src/elsa_hitl/learn/opi/__init__.py
+    - src/elsa_hitl/learn/opi/costs.py
+    - src/elsa_hitl/learn/opi/evaluation.py
+    - src/elsa_hitl/learn/opi/improvement.py
+    - src/elsa_hitl/learn/opi/loop.py
+    - src/elsa_hitl/learn/opi/model.py
+    - src/elsa_hitl/learn/opi/quadratic.py
+    - src/elsa_hitl/learn/opi/scaling.py
+    - src/elsa_hitl/learn/reward.py
+    - src/elsa_hitl/learn/transitions.py
+    - src/elsa_hitl/nbclean.py
+    - src/elsa_hitl/paths.py
+    - src/elsa_hitl/rawdata/__init__.py
+    - src/elsa_hitl/rawdata/contract.py
+    - src/elsa_hitl/rawdata/csvfiles.py
+    - src/elsa_hitl/rawdata/read.py
+    - src/elsa_hitl/rawdata/validate.py
+    - src/elsa_hitl/rawdata/write.py
+    - src/elsa_hitl/resources/ankle_torque_quesada2016_falisse.csv
+    - src/elsa_hitl/resources/healthy_ankle_moreira2021_P1_1kmh.csv
+    - src/elsa_hitl/resources/references_moreira2021_P1.csv
+    - src/elsa_hitl/sim/ankle_model.py
+    - src/elsa_hitl/sim/ankle_phases.py
+    - src/elsa_hitl/sim/ankle_stance.py
+    - src/elsa_hitl/sim/block.py
+    - src/elsa_hitl/sim/cohort.py
+    - src/elsa_hitl/sim/config.py
+    - src/elsa_hitl/sim/cycles.py
+    - src/elsa_hitl/sim/participant.py
+    - src/elsa_hitl/sim/protocol.py
+    - src/elsa_hitl/sim/ratings.py
+    - src/elsa_hitl/sim/recording.py
+    - src/elsa_hitl/sim/truth.py
+    - src/elsa_hitl/stages/closed_loop.py
+    - src/elsa_hitl/stages/common.py
+    - src/elsa_hitl/stages/deployment.py
+    params:
+    - closed_loop
+    outs:
+    - data/closed_loop/deployment
+    - book/executed/16_deployment.ipynb
+    metrics:
+    - data/metrics/deployment.json:
+        cache: false
   compare:
     cmd: mkdir -p book/executed data/closed_loop data/metrics && papermill --log-level WARNING notebooks/13_compare.ipynb
       book/executed/13_compare.ipynb -p participants ${closed_loop.participants} -p seeds ${closed_loop.seeds}
@@ -693,6 +942,8 @@ stages:
       -p threshold ${closed_loop.threshold} -p lambda_h ${closed_loop.lambda_h} -p alpha ${closed_loop.alpha}
       -p feature_weights '${closed_loop.feature_weights}' -p thesis_opi_exploration ${closed_loop.thesis_opi_exploration}
       -p iterated_opi_exploration ${closed_loop.iterated_opi_exploration} -p iterated_opi_every ${closed_loop.iterated_opi_every}
+      -p default_opi_exploration ${closed_loop.default_opi_exploration} -p default_opi_every ${closed_loop.default_opi_every}
+      -p deployment_exploration ${closed_loop.deployment_exploration} -p deployment_blocks ${closed_loop.deployment_blocks}
       -p gp_bo_initial ${closed_loop.gp_bo_initial} -p gp_bo_xi ${closed_loop.gp_bo_xi} -p gp_bo_candidates
       ${closed_loop.gp_bo_candidates} -p cma_sigma0 ${closed_loop.cma_sigma0} -p cma_popsize ${closed_loop.cma_popsize}
       -p dataset_sizes '${closed_loop.dataset_sizes}' -p dataset_deployed ${closed_loop.dataset_deployed}
@@ -708,6 +959,7 @@ stages:
     - data/closed_loop/runs/random_search
     - data/closed_loop/runs/clinician_default
     - data/closed_loop/runs/oracle
+    - data/closed_loop/runs/default_opi
     - src/elsa_hitl/device.py
     - src/elsa_hitl/evaluation/closed_loop.py
     - src/elsa_hitl/evaluation/dataset_size.py
@@ -773,6 +1025,66 @@ stages:
     metrics:
     - data/metrics/closed_loop.json:
         cache: false
+  diagnosis:
+    cmd: mkdir -p book/executed data/diagnosis && papermill --log-level WARNING notebooks/14_diagnosis.ipynb
+      book/executed/14_diagnosis.ipynb -p floor_factor ${validate.floor_factor} && python -m elsa_hitl.nbclean
+      book/executed/14_diagnosis.ipynb
+    deps:
+    - notebooks/14_diagnosis.ipynb
+    - data/transitions
+    - data/models/baseline
+    - data/closed_loop/cohort
+    - data/closed_loop/runs/thesis_opi
+    - data/closed_loop/dataset_size
+    - data/metrics/ablations
+    - src/elsa_hitl/device.py
+    - src/elsa_hitl/evaluation/diagnosis.py
+    - src/elsa_hitl/evaluation/one_step.py
+    - src/elsa_hitl/figures/diagnosis.py
+    - src/elsa_hitl/figures/style.py
+    - src/elsa_hitl/gait/features.py
+    - src/elsa_hitl/healthy.py
+    - src/elsa_hitl/learn/config.py
+    - src/elsa_hitl/learn/opi/__init__.py
+    - src/elsa_hitl/learn/opi/costs.py
+    - src/elsa_hitl/learn/opi/evaluation.py
+    - src/elsa_hitl/learn/opi/improvement.py
+    - src/elsa_hitl/learn/opi/loop.py
+    - src/elsa_hitl/learn/opi/model.py
+    - src/elsa_hitl/learn/opi/quadratic.py
+    - src/elsa_hitl/learn/opi/scaling.py
+    - src/elsa_hitl/learn/reward.py
+    - src/elsa_hitl/learn/transitions.py
+    - src/elsa_hitl/nbclean.py
+    - src/elsa_hitl/paths.py
+    - src/elsa_hitl/rawdata/__init__.py
+    - src/elsa_hitl/rawdata/contract.py
+    - src/elsa_hitl/rawdata/csvfiles.py
+    - src/elsa_hitl/rawdata/read.py
+    - src/elsa_hitl/rawdata/validate.py
+    - src/elsa_hitl/rawdata/write.py
+    - src/elsa_hitl/resources/ankle_torque_quesada2016_falisse.csv
+    - src/elsa_hitl/resources/healthy_ankle_moreira2021_P1_1kmh.csv
+    - src/elsa_hitl/resources/references_moreira2021_P1.csv
+    - src/elsa_hitl/sim/ankle_model.py
+    - src/elsa_hitl/sim/ankle_phases.py
+    - src/elsa_hitl/sim/ankle_stance.py
+    - src/elsa_hitl/sim/block.py
+    - src/elsa_hitl/sim/cohort.py
+    - src/elsa_hitl/sim/config.py
+    - src/elsa_hitl/sim/cycles.py
+    - src/elsa_hitl/sim/participant.py
+    - src/elsa_hitl/sim/protocol.py
+    - src/elsa_hitl/sim/ratings.py
+    - src/elsa_hitl/sim/recording.py
+    - src/elsa_hitl/sim/truth.py
+    - src/elsa_hitl/stages/common.py
+    - src/elsa_hitl/stages/diagnosis.py
+    params:
+    - validate.floor_factor
+    outs:
+    - data/diagnosis
+    - book/executed/14_diagnosis.ipynb
   book:
     cmd: jupyter-book build book --warningiserror --keep-going --quiet
     deps:
@@ -804,7 +1116,11 @@ stages:
     - book/executed/11_closed_loop_random_search.ipynb
     - book/executed/11_closed_loop_clinician_default.ipynb
     - book/executed/11_closed_loop_oracle.ipynb
+    - book/executed/11_closed_loop_default_opi.ipynb
     - book/executed/12_dataset_size.ipynb
     - book/executed/13_compare.ipynb
+    - book/executed/14_diagnosis.ipynb
+    - book/executed/15_default_opi.ipynb
+    - book/executed/16_deployment.ipynb
     outs:
     - book/_build/html

@@ -53,7 +53,26 @@ train:                      # the baseline of Table 7.1 (OPI settings of Table 6
   use_bias: true
   reward_on: next           # design decision 1 ("current": U(x_k, u_k) of block k)
   state_scaling: max_abs    # design decision 2 ("minmax": Section 6.4)
+  state: features           # what Q sees: features (the thesis), features+parameters, parameters, post_decision, features+post_decision
+  step_limit: 0.0           # trust region |a_i| <= step_limit x half range (0: off, the thesis)
   small_dataset_transitions: 15  # Figure B.2: the first campaign's size
+
+default_opi:                # the project's default OPI configuration (learn.config.DEFAULT_OPI; docs/decisions.md 10), the train section's fields
+  gamma: 0.9
+  n_iterations: 30
+  tol: 0.0001
+  lambda_h: 0.5
+  alpha: 0.5
+  feature_weights: uniform
+  R_a_per_dim_scale: "0,0,0"  # no action cost: a post-decision Q cannot represent one (the truth's J has none)
+  sdp_eps: 1.0e-06
+  lambda_reg: 0.0
+  cost_shift_margin: 0.001
+  use_bias: true
+  reward_on: next
+  state_scaling: max_abs
+  state: post_decision      # Q of the post-decision parameters p + a (not the gait features)
+  step_limit: 0.0           # trust region (0: off)
 
 validate:
   cv_folds: 5               # grouped by real transition (design decision 6)
@@ -98,6 +117,10 @@ closed_loop:                # the closed-loop study on the virtual cohort (stage
   thesis_opi_exploration: 25  # random protocol blocks before the single training run (train-section OPI)
   iterated_opi_exploration: 10  # first training run after this many blocks ...
   iterated_opi_every: 10    # ... then retrained on every block so far each this many blocks
+  default_opi_exploration: 10  # default OPI (the default_opi section's configuration): protocol blocks before its first training run ...
+  default_opi_every: 3      # ... then retrained on every block so far each this many blocks
+  deployment_exploration: 52  # stage deployment (issue 14's acceptance protocol): protocol blocks before OPI trains ...
+  deployment_blocks: 20     # ... then deployed blocks; GP-BO walks the same total
   gp_bo_initial: 5          # uniform random blocks before the GP proposes
   gp_bo_xi: 0.01            # Expected-Improvement margin
   gp_bo_candidates: 3000    # random candidates the acquisition is maximised over

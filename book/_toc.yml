@@ -48,8 +48,15 @@ parts:
         title: "Closed loop: clinician default"
       - file: executed/11_closed_loop_oracle
         title: "Closed loop: oracle (upper bound)"
+      - file: executed/11_closed_loop_default_opi
+        title: "Closed loop: default OPI (post-decision Q)"
       - file: executed/12_dataset_size
       - file: executed/13_compare
+  - caption: "Making OPI tune"
+    chapters:
+      - file: executed/14_diagnosis
+      - file: executed/15_default_opi
+      - file: executed/16_deployment
   - caption: Reproduction
     chapters:
       - file: executed/09_report

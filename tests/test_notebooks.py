@@ -26,7 +26,11 @@ STAGE_OF = {
     "11_closed_loop": "closed_loop",
     "12_dataset_size": "closed_loop",
     "13_compare": "closed_loop",
+    "14_diagnosis": "validate.floor_factor",
+    "15_default_opi": "default_opi",
+    "16_deployment": "closed_loop",
 }
+"""The params.yaml section(s) each notebook's parameters cell mirrors ("section.key": one key)."""
 
 
 def code_cells(path):
@@ -52,7 +56,8 @@ def test_parameters_cell_mirrors_params_yaml(path):
     sections = (sections,) if isinstance(sections, str) else sections
     params: dict[str, object] = {}
     for name in sections:
-        params.update(all_params[name])
+        section, _, key = name.partition(".")
+        params.update({key: all_params[section][key]} if key else all_params[section])
     params.pop("small_dataset_transitions", None) if path.stem != "05_train" else None
     found = parameters_of(path)
     found.pop("strategy", None) if path.stem == "11_closed_loop" else None

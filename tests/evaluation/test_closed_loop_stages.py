@@ -6,6 +6,7 @@ from __future__ import annotations
 import json
 from pathlib import Path
 
+import numpy as np
 import pandas as pd
 import pytest
 import yaml
@@ -17,11 +18,15 @@ from elsa_hitl.figures.closed_loop import (
     fig_learning_curve,
     fig_regret_curves,
 )
+from elsa_hitl.learn.config import DEFAULT_OPI
+from elsa_hitl.learn.opi import train
 from elsa_hitl.stages import closed_loop as stage
 from elsa_hitl.stages import dataset_size as ds_stage
+from elsa_hitl.stages import deployment as dep_stage
 from elsa_hitl.stages.compare import run_compare
 from tests.conftest import ROOT
 from tests.evaluation.fakes import FakeWorld
+from tests.learn.synthetic import random_set
 
 SECTION = yaml.safe_load((ROOT / "params.yaml").read_text())["closed_loop"]
 SECTION.update(
@@ -31,12 +36,22 @@ SECTION.update(
     thesis_opi_exploration=6,
     iterated_opi_exploration=4,
     iterated_opi_every=3,
+    default_opi_exploration=4,
+    default_opi_every=3,
+    deployment_exploration=6,
+    deployment_blocks=4,
     dataset_sizes="5,8",
     dataset_deployed=2,
     workers=0,
     n_boot=200,
 )
-NAMES = ["thesis_opi", "gp_bo", "random_search", "clinician_default", "oracle"]
+NAMES = ["thesis_opi", "gp_bo", "random_search", "clinician_default", "oracle", "default_opi"]
+
+
+def default_model(folder: Path) -> None:
+    """A saved model of the default configuration (what the default_opi stage writes)."""
+    data = random_set(np.random.default_rng(3), n_blocks=8)
+    train(data, DEFAULT_OPI).save(folder)
 
 
 @pytest.fixture(scope="module")
@@ -45,9 +60,12 @@ def project(tmp_path_factory: pytest.TempPathFactory) -> Path:
     mp = pytest.MonkeyPatch()
     mp.setattr(stage, "cohort_world", lambda base, settings: FakeWorld())
     mp.setattr(ds_stage, "cohort_world", lambda base, settings: FakeWorld())
+    mp.setattr(dep_stage, "cohort_world", lambda base, settings: FakeWorld())
+    default_model(root / "data" / "models" / "default_opi")
     for name in NAMES:
         stage.run_closed_loop(name, root, **SECTION)
     ds_stage.run_dataset_size(root, **SECTION)
+    dep_stage.run_deployment(root, **SECTION)
     mp.undo()
     return root
 
@@ -98,3 +116,32 @@ def test_cohort_figure_from_tables() -> None:
         }
     )
     assert isinstance(fig_cohort(members, optima), Figure)
+
+
+def test_default_opi_stage_runs_the_saved_models_configuration(project: Path) -> None:
+    out = project / "data" / "closed_loop" / "runs" / "default_opi"
+    episodes = pd.read_parquet(out / "episodes.parquet")
+    assert set(episodes["strategy"]) == {"default_opi"} and len(episodes) == 2
+    # the post-decision Q has a 2 x 2 ... 4 x 4 S: its first model's curvature is recorded
+    assert np.all(np.isfinite(episodes["curvature_min"])) and np.all(episodes["curvature_min"] > 0)
+
+
+def test_default_opi_stage_refuses_to_run_without_the_model(tmp_path: Path) -> None:
+    with pytest.raises(FileNotFoundError, match="default_opi"):
+        stage.run_closed_loop("default_opi", tmp_path, **SECTION)
+
+
+def test_deployment_stage_runs_the_acceptance_protocol(project: Path) -> None:
+    out = project / "data" / "closed_loop" / "deployment"
+    episodes = pd.read_parquet(out / "episodes.parquet")
+    traces = pd.read_parquet(out / "traces.parquet")
+    assert set(episodes["strategy"]) == {"thesis_opi", "gp_bo", "default_opi"}
+    assert traces["block"].max() == 6 + 4  # exploration + deployed, every strategy
+    # both OPI strategies recommend the mid-box setting until their first model (block 6)
+    opi = traces[(traces["strategy"] == "thesis_opi") & (traces["block"] < 6)]
+    assert np.allclose(opi["recommended_d_plant"], 0.25)
+    stability = pd.read_csv(out / "stability.csv")
+    assert len(stability) == len(episodes)
+    assert stability["reversal_share"].between(0, 1).all()
+    metrics = json.loads((project / "data" / "metrics" / "deployment.json").read_text())
+    assert "default_opi.final_regret_p_vs_gp_bo" in metrics

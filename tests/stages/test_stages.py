@@ -22,6 +22,7 @@ from elsa_hitl.stages.acquire import run_acquire
 from elsa_hitl.stages.build_references import run_build_references
 from elsa_hitl.stages.build_transitions import run_build_transitions
 from elsa_hitl.stages.common import round_metric
+from elsa_hitl.stages.default_opi import run_default_opi
 from elsa_hitl.stages.extract_features import run_extract_features
 from elsa_hitl.stages.train import run_train
 from elsa_hitl.stages.validate import load_validation, run_validate
@@ -76,8 +77,15 @@ TRAIN = dict(
     use_bias=True,
     reward_on="next",
     state_scaling="max_abs",
+    state="features",
+    step_limit=0.0,
     small_dataset_transitions=4,
 )
+DEFAULT = {  # the default_opi section with fewer iterations
+    **{k: v for k, v in TRAIN.items() if k != "small_dataset_transitions"},
+    "R_a_per_dim_scale": "0,0,0",
+    "state": "post_decision",
+}
 
 
 def files_under(folder):
@@ -115,6 +123,7 @@ def project(tmp_path_factory):
         "build_transitions": lambda: run_build_transitions(5, 3.0, root=root),
         "train": lambda: run_train(**TRAIN, root=root),
         "validate": lambda: run_validate(2, 0.02, 1e-6, 3, **FAILURE, root=root),
+        "default_opi": lambda: run_default_opi(**DEFAULT, root=root),
     }
     outputs, untouched = {}, {}
     for stage, run in runs.items():
@@ -149,6 +158,17 @@ def test_transitions_link_consecutive_kept_blocks(project):
     kept = set(t.data.block.tolist())
     assert len(kept) + len(t.excluded) == ACQUIRE["n_blocks"]
     assert all(b - a == 1 for a, b in t.table[["block_from", "block_to"]].to_numpy())
+
+
+def test_default_opi_stage_trains_the_post_decision_model_and_has_no_truth_for_vp09(project):
+    root, out = project
+    run = out["default_opi"]
+    assert run.model.config.state == "post_decision" and run.model.S.shape == (4, 4)
+    np.testing.assert_array_equal(OPIModel.load(root / "data/models/default_opi").S, run.model.S)
+    # VP09 is not the simulated default participant: no truth, so no one-step scoring
+    assert run.one_step.empty and run.summary == {} and run.p_star is None
+    assert json.loads((root / "data/metrics/default_opi_one_step.json").read_text()) == {}
+    assert run.validation.metrics["failure_curvature_lambda_min"] > 0
 
 
 def test_saved_model_and_validation_read_back_identically(project):

@@ -25,6 +25,7 @@ from elsa_hitl.evaluation.metrics import FloatArray, Truth, regret_of, values_at
 from elsa_hitl.evaluation.strategies import MeasuredBlock
 from elsa_hitl.evaluation.strategies.opi import (
     OPIStrategySettings,
+    smallest_curvature,
     train_locked,
     trainable,
     transition_set,
@@ -53,7 +54,8 @@ def dataset_size_episode(
 
     Rows per K: final regret of the recommendation after the deployed blocks, the share of
     deployed greedy steps that improved J, the offline share (greedy update from each
-    training block's mean state at its parameters improves J), training failures."""
+    training block's mean state at its parameters improves J), training failures, and the
+    smallest eigenvalue of the model's S_aa (curvature_min, normalised units)."""
     settings = settings or OPIStrategySettings()
     key = (member_index, seed)
     blocks = _walk_protocol(key, member, walk_batch, int(max(sizes)), root_seed, walk_chunk)
@@ -74,6 +76,9 @@ def dataset_size_episode(
     )
     final = {K: _greedy(settings.config, models[K], last[K]) for K in ok}
     rows = _score_sizes(key, truth, sizes_sorted, ok, offline, deployed_steps, final)
+    for row in rows:  # the curvature-collapse diagnosis over K
+        K = row["K"]
+        row["curvature_min"] = smallest_curvature(models[K]) if K in models else np.nan
     return pd.DataFrame(rows)
 
 

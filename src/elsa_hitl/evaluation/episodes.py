@@ -9,7 +9,7 @@ only (`stream`; the families are listed in the `closed_loop` docstring).
 from __future__ import annotations
 
 from collections.abc import Callable, Sequence
-from dataclasses import dataclass, field
+from dataclasses import dataclass
 from typing import Any
 
 import numpy as np
@@ -76,7 +76,9 @@ class EpisodeResult:
     one_step_total: int = 0
     failures: int = 0
     """Strategy-internal failures (OPI training runs without a usable model)."""
-    extra: dict[str, float] = field(default_factory=dict)
+    curvature: float = float("nan")
+    """OPI strategies: lambda_min of S_aa of the first trained model (normalised units);
+    NaN for the others or when no training succeeded."""
 
     @property
     def final_regret(self) -> float:
@@ -108,6 +110,7 @@ class EpisodeResult:
             "one_step_total": self.one_step_total,
             "one_step_share": share,
             "failures": self.failures,
+            "curvature_min": self.curvature,
         }
 
     def trace(self) -> pd.DataFrame:
@@ -263,6 +266,9 @@ def _score_member(
             one_step_improved=int(np.sum(after > before)),
             one_step_total=len(after),
             failures=st.failures if isinstance(st, OPIStrategy) else 0,
+            curvature=st.curvatures[0]
+            if isinstance(st, OPIStrategy) and st.curvatures
+            else float("nan"),
         )
     return results
 

@@ -16,6 +16,7 @@ import pandas as pd
 from numpy.typing import ArrayLike, NDArray
 from scipy import stats
 
+from elsa_hitl.device import TABLE_5_2, TUNED_PARAMETERS
 from elsa_hitl.evaluation.strategies import STRATEGIES
 
 FloatArray = NDArray[np.float64]
@@ -28,6 +29,7 @@ LABELS = {
     "random_search": "random search",
     "clinician_default": "the clinician default",
     "oracle": "the oracle",
+    "default_opi": "the default OPI (post-decision Q)",
 }
 """Names of the strategies in sentences."""
 
@@ -205,8 +207,9 @@ def learning_curve(
 
 def headline(summary: pd.DataFrame, tests: pd.DataFrame, budget: int) -> str:
     """One plain sentence on the headline numbers: the best learning strategy by median final
-    regret, the thesis OPI's median final regret, and whether the difference to GP-BO is
-    significant (paired Wilcoxon, 5 %). Generated from the numbers, good or bad."""
+    regret, the thesis OPI's and the default OPI's median final regrets with their paired
+    Wilcoxon p against GP-BO, and the mid-box default. Generated from the numbers, good or
+    bad."""
     med = {
         str(n): float(v)
         for n, v in zip(summary["strategy"], summary["final_regret_median"], strict=True)
@@ -223,16 +226,55 @@ def headline(summary: pd.DataFrame, tests: pd.DataFrame, budget: int) -> str:
         f"After {budget} blocks, {LABELS.get(best, best)} leaves the median participant "
         f"{pct(best)} of J's range below their true optimum"
     ]
-    if "thesis_opi" in med and best != "thesis_opi":
-        t = tests[(tests["strategy"] == "thesis_opi") & (tests["metric"] == "final_regret")]
+    for name in ("thesis_opi", "default_opi"):
+        if name not in med or name == best:
+            continue
+        t = tests[(tests["strategy"] == name) & (tests["metric"] == "final_regret")]
         sig = (
             f" (paired Wilcoxon against GP-BO p = {float(t['p_value'].to_numpy(float)[0]):.2g})"
             if len(t)
             else ""
         )
-        parts.append(f"the thesis OPI leaves {pct('thesis_opi')}{sig}")
+        parts.append(f"{LABELS[name]} leaves {pct(name)}{sig}")
     if "clinician_default" in med:
         beaten = med["clinician_default"] <= med[best]
         note = " (no learning strategy does better)" if beaten else ""
         parts.append(f"the untuned mid-box default {pct('clinician_default')}{note}")
     return "; ".join(parts) + "."
+
+
+def deployment_stability(
+    traces: pd.DataFrame,
+    first_deployed: int,
+    big: float = 0.1,
+    settle_tol: float = 0.02,
+    tail: int = 5,
+) -> pd.DataFrame:
+    """Does a strategy settle once deployed, or flip-flop? Per episode, over the walked blocks
+    from `first_deployed` (1-based) on, with every step as a share of each parameter's range
+    (Table 5.2): `reversal_share`, the share of consecutive step pairs of some parameter that
+    are both larger than `big` and of opposite sign; `settled`, whether every step of the
+    last `tail` blocks is within `settle_tol` for every parameter; `mean_step`, the mean of
+    the largest per-parameter step. One row per (member, seed, strategy)."""
+    width = TABLE_5_2.upper - TABLE_5_2.lower
+    cols = [f"walked_{n}" for n in TUNED_PARAMETERS]
+    rows = []
+    for (member, seed, strategy), ep in traces.groupby(["member", "seed", "strategy"], sort=True):
+        ordered = ep.sort_values("block")
+        walked = ordered[ordered["block"] >= first_deployed][cols].to_numpy(float)
+        steps = np.diff(walked, axis=0) / width
+        if len(steps) < 2:
+            continue
+        large = np.abs(steps) > big
+        flips = large[1:] & large[:-1] & (steps[1:] * steps[:-1] < 0)
+        rows.append(
+            {
+                "member": member,
+                "seed": seed,
+                "strategy": strategy,
+                "reversal_share": float(flips.any(axis=1).mean()),
+                "settled": bool(np.all(np.abs(steps[-tail:]) <= settle_tol)),
+                "mean_step": float(np.abs(steps).max(axis=1).mean()),
+            }
+        )
+    return pd.DataFrame(rows)

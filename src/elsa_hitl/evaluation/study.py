@@ -16,6 +16,7 @@ pinned to one thread: the OPI solves are small and thread contention costs 4x he
 from __future__ import annotations
 
 import contextlib
+import dataclasses
 import inspect
 import os
 from collections.abc import Callable, Iterator, Sequence
@@ -40,7 +41,7 @@ from elsa_hitl.evaluation.strategies import STRATEGIES, StrategySettings
 from elsa_hitl.evaluation.strategies.bo import GPBOSettings
 from elsa_hitl.evaluation.strategies.cmaes import CMAESSettings
 from elsa_hitl.evaluation.strategies.opi import OPIStrategySettings
-from elsa_hitl.learn.config import OPIConfig, config_from_params
+from elsa_hitl.learn.config import DEFAULT_OPI, OPIConfig, config_from_params
 from elsa_hitl.sim.truth import RewardConfig
 
 
@@ -78,6 +79,11 @@ class ClosedLoopSettings:
     """Dask scheduler address; empty: DASK_SCHEDULER_ADDRESS, else a LocalCluster."""
     workers: int = 2
     """LocalCluster worker processes (0: no Dask, in-process)."""
+    deployment_exploration: int = 52
+    """The deployment study (stage `deployment`, issue 14's acceptance protocol): protocol
+    blocks before the first training run (the thesis's 52 transitions) ..."""
+    deployment_blocks: int = 20
+    """... then blocks deployed; GP-BO walks the same total."""
     chunk: int = 30
     """Most (participant, seed) episodes per Dask task, walked in lockstep (the environment is
     vectorised over blocks); fewer when needed to give each worker two tasks. The numbers do
@@ -98,6 +104,10 @@ def settings_from_params(
     thesis_opi_exploration: int,
     iterated_opi_exploration: int,
     iterated_opi_every: int,
+    default_opi_exploration: int,
+    default_opi_every: int,
+    deployment_exploration: int,
+    deployment_blocks: int,
     gp_bo_initial: int,
     gp_bo_xi: float,
     gp_bo_candidates: int,
@@ -112,16 +122,19 @@ def settings_from_params(
     workers: int,
     chunk: int,
     opi: dict[str, Any] | None = None,
+    default_opi: OPIConfig | None = None,
 ) -> ClosedLoopSettings:
     """ClosedLoopSettings from the flat `closed_loop` section of params.yaml, every field
     required (the defaults live in `ClosedLoopSettings` and the strategies' settings, which
     params.yaml mirrors: tests/test_defaults.py). `opi` overrides fields of the thesis
     baseline OPI configuration both OPI strategies use (default: `OPIConfig()` unchanged, the
     Table 7.1 baseline that the train section mirrors); a whole `train` section is parsed like
-    the train stage's."""
+    the train stage's. `default_opi` is the configuration of the `default_opi` strategy (the
+    default_opi stage's saved model's; `learn.config.DEFAULT_OPI` when None)."""
     for name, k in (
         ("thesis_opi_exploration", thesis_opi_exploration),
         ("iterated_opi_exploration", iterated_opi_exploration),
+        ("default_opi_exploration", default_opi_exploration),
     ):
         if not 3 <= int(k) < int(budget):
             raise ValueError(
@@ -147,6 +160,9 @@ def settings_from_params(
         ),
         gp_bo=GPBOSettings(int(gp_bo_initial), float(gp_bo_xi), int(gp_bo_candidates)),
         cma_es=CMAESSettings(float(cma_sigma0), int(cma_popsize)),
+        default_opi=OPIStrategySettings(
+            int(default_opi_exploration), int(default_opi_every), default_opi or DEFAULT_OPI
+        ),
     )
     return ClosedLoopSettings(
         participants=int(participants),
@@ -162,9 +178,32 @@ def settings_from_params(
         dataset_seeds=int(dataset_seeds),
         interval=float(interval),
         n_boot=int(n_boot),
+        deployment_exploration=int(deployment_exploration),
+        deployment_blocks=int(deployment_blocks),
         scheduler=str(scheduler or ""),
         workers=int(workers),
         chunk=max(int(chunk), 1),
+    )
+
+
+def deployment_settings(settings: ClosedLoopSettings) -> ClosedLoopSettings:
+    """The deployment study's settings: budget = deployment_exploration + deployment_blocks,
+    both OPI strategies (thesis and default) explore `deployment_exploration` protocol blocks
+    first (the thesis OPI then deploys its one model, the default retrains as before)."""
+    k = settings.deployment_exploration
+    if k < 3 or settings.deployment_blocks < 1:
+        raise ValueError(
+            f"closed_loop.deployment_exploration = {k} must be >= 3 and "
+            f"deployment_blocks = {settings.deployment_blocks} >= 1"
+        )
+    s = settings.strategies
+    strategies = dataclasses.replace(
+        s,
+        thesis_opi=dataclasses.replace(s.thesis_opi, exploration=k),
+        default_opi=dataclasses.replace(s.default_opi, exploration=k),
+    )
+    return dataclasses.replace(
+        settings, budget=k + settings.deployment_blocks, strategies=strategies
     )
 
 

@@ -24,6 +24,7 @@ STRATEGY_COLORS = {
     "random_search": "#9467bd",
     "clinician_default": "#7f7f7f",
     "oracle": "#000000",
+    "default_opi": "#17becf",
 }
 STRATEGY_LABELS = {
     "thesis_opi": "thesis OPI",
@@ -33,6 +34,7 @@ STRATEGY_LABELS = {
     "random_search": "random search",
     "clinician_default": "clinician default",
     "oracle": "oracle p*",
+    "default_opi": "default OPI (post-decision)",
 }
 UNITS = {"d_plant": "N m/(deg/s)", "theta_trig": "deg", "tau_lim": "N m"}
 

@@ -132,13 +132,15 @@ def fig_8_2(residuals: np.ndarray) -> Figure:
 
 
 def mu_labels(config: OPIConfig) -> list[str]:
-    """Labels of mu: 1, x1..x6, a1..a3."""
+    """Labels of mu: 1, x1..x6 (the features), p1..p3 (the parameters), a1..a3 (the actions;
+    p+a1..p+a3 for a post-decision Q-function), as config.state has them."""
     labels = ["1"] if config.use_bias else []
-    return (
-        labels
-        + [f"x{i + 1}" for i in range(config.n_features)]
-        + [f"a{i + 1}" for i in range(config.n_actions)]
-    )
+    if config.sees_features:
+        labels += [f"x{i + 1}" for i in range(config.n_features)]
+    if config.sees_parameters:
+        labels += [f"p{i + 1}" for i in range(config.n_actions)]
+    act = "p+a" if config.post_decision else "a"
+    return labels + [f"{act}{i + 1}" for i in range(config.n_actions)]
 
 
 def fig_8_3(S: np.ndarray, config: OPIConfig) -> Figure:

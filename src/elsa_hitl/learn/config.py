@@ -62,15 +62,67 @@ class OPIConfig:
     """Plateau detector: amplitude (max - min of ||dS||_F in the window) below which it fires."""
     stagnation_patience: int = 10
     """No-progress detector: iterations without a new minimum of ||dS||_F before it fires."""
+    state: Literal[
+        "features", "features+parameters", "parameters", "post_decision", "features+post_decision"
+    ] = "features"
+    """What the Q-function sees (mu of Eq. 6.1 and its variants; design decision 10):
+    'features': mu = [1; s; a], the thesis (s = f - f_ref of the cycle);
+    'features+parameters': mu = [1; s; p; a], the block's parameters p added to the state;
+    'parameters': mu = [1; p; a];
+    'post_decision': mu = [1; p + a], the post-decision state of approximate dynamic
+    programming (Powell 2011, Section 4.6; Van Roy et al. 1997): the parameters evolve by the
+    known p_{k+1} = p_k + a_k, so Q depends on (p, a) only through p + a;
+    'features+post_decision': mu = [1; s; p + a].
+    p is normalised to [-1, 1] over Table 5.2's box, a as in design decision 2. The reward
+    (Eqs. 5.6-5.8) always uses the gait features, whatever the Q-function sees."""
+    step_limit: float = 0.0
+    """Trust region of the greedy step: |a_i| <= step_limit x half the range of parameter i
+    (normalised units), intersected with Eq. 5.4's box; 0 switches it off (the thesis). A
+    per-session step limit keeps the policy near the data it was learnt from (behaviour-
+    regularised offline RL, Wu et al. 2019; trust-region policy updates, Schulman et al. 2015)."""
     solvers: tuple[str, ...] = ("CLARABEL", "SCS")
     """Solvers tried in order for policy evaluation."""
     bounds: ParameterBounds = field(default_factory=lambda: TABLE_5_2)
     """Admissible parameter bounds (Table 5.2)."""
 
+    def __post_init__(self) -> None:
+        if self.post_decision and np.any(self.action_cost != 0):
+            raise ValueError(
+                f"state = {self.state!r}: a post-decision Q-function depends on (p, a) through "
+                "p + a only and cannot represent the action cost a^T R a of Eq. 5.7; set "
+                "R_a_per_dim_scale to 0,0,0 (the step is bounded by step_limit instead)"
+            )
+
+    @property
+    def n_state(self) -> int:
+        """Length of the state part of mu: 6 ('features'), 9, 3 or 0 ('post_decision')."""
+        return {
+            "features": self.n_features,
+            "features+parameters": self.n_features + self.n_actions,
+            "parameters": self.n_actions,
+            "post_decision": 0,
+            "features+post_decision": self.n_features,
+        }[self.state]
+
+    @property
+    def post_decision(self) -> bool:
+        """True when the action part of mu is the post-decision parameters p + a."""
+        return self.state.endswith("post_decision")
+
+    @property
+    def sees_features(self) -> bool:
+        """True when the state part of mu holds the gait features s."""
+        return self.state.startswith("features")
+
+    @property
+    def sees_parameters(self) -> bool:
+        """True when the state part of mu holds the block's parameters p."""
+        return self.state in ("features+parameters", "parameters")
+
     @property
     def n_mu(self) -> int:
-        """Length of mu = [1; s; a] (10 with the bias, 9 without)."""
-        return self.n_features + self.n_actions + (1 if self.use_bias else 0)
+        """Length of mu (10 for the thesis's [1; s; a] with the bias, 9 without)."""
+        return self.n_state + self.n_actions + (1 if self.use_bias else 0)
 
     @property
     def action_cost(self) -> NDArray[np.float64]:
@@ -124,13 +176,17 @@ def config_from_params(
     use_bias: bool | str,
     reward_on: str,
     state_scaling: str,
+    state: str,
+    step_limit: float,
 ) -> OPIConfig:
     """OPIConfig from the flat `train` section of params.yaml (every field required: the
     defaults live in OPIConfig, and params.yaml mirrors them).
 
     feature_weights: "uniform" or six comma-separated weights w_1..w_6 (Eq. 5.7);
     R_a_per_dim_scale: three comma-separated scales on (d_plant, theta_trig, tau_lim);
-    use_bias: a bool or DVC's command-line rendering "true" / "false".
+    use_bias: a bool or DVC's command-line rendering "true" / "false";
+    state: what the Q-function sees (OPIConfig.state); step_limit: the trust region (share of
+    each parameter's half range, 0 = off).
     Raises ValueError naming the field when a list has the wrong length or a choice is unknown.
     """
     if isinstance(use_bias, str):  # DVC renders booleans as "true"/"false" on the command line
@@ -153,6 +209,19 @@ def config_from_params(
         raise ValueError(
             f"train.state_scaling must be 'max_abs' or 'minmax', got {state_scaling!r}"
         )
+    known = (
+        "features",
+        "features+parameters",
+        "parameters",
+        "post_decision",
+        "features+post_decision",
+    )
+    if state not in known:
+        raise ValueError(f"train.state must be one of {', '.join(known)}; got {state!r}")
+    if not 0.0 <= float(step_limit) <= 2.0:
+        raise ValueError(
+            f"train.step_limit must lie in [0, 2] (0: off; 2 = the whole range), got {step_limit}"
+        )
     return OPIConfig(
         gamma=gamma,
         n_iterations=n_iterations,
@@ -167,4 +236,20 @@ def config_from_params(
         use_bias=use_bias,
         reward_on=reward_on,  # type: ignore[arg-type]
         state_scaling=state_scaling,  # type: ignore[arg-type]
+        state=state,  # type: ignore[arg-type]
+        step_limit=float(step_limit),
     )
+
+
+THESIS_OPI = OPIConfig()
+"""The thesis-faithful configuration: the baseline of Table 7.1 (the `train` section)."""
+
+DEFAULT_OPI = OPIConfig(
+    R_a_per_dim_scale=(0.0, 0.0, 0.0),
+    state="post_decision",
+    step_limit=0.0,
+)
+"""The project's default configuration (the `default_opi` section), chosen on the virtual
+cohort against the truth (docs/decisions.md, design decision 10): the Q-function of the
+post-decision parameters p + a instead of the gait features, and no action cost (which a
+post-decision Q cannot represent; the truth's J has none). Everything else is the thesis's."""

@@ -26,6 +26,8 @@ from elsa_hitl.evaluation.study import (
     run_study,
     settings_from_params,
 )
+from elsa_hitl.learn.config import OPIConfig
+from elsa_hitl.learn.opi import OPIModel
 from elsa_hitl.stages.common import data_root
 
 
@@ -63,12 +65,24 @@ def cohort_world(base: Path, settings: ClosedLoopSettings) -> CohortWorld:
     )
 
 
+def default_opi_config(base: Path) -> OPIConfig:
+    """The configuration of the `default_opi` stage's model (data/models/default_opi), which
+    the `default_opi` strategy uses; refuses to run without it."""
+    path = base / "models" / "default_opi"
+    if not (path / "model.json").is_file():
+        raise FileNotFoundError(
+            f"{path / 'model.json'}: no default model (run the default_opi stage)"
+        )
+    return OPIModel.load(path).config
+
+
 def run_closed_loop(strategy: str, root: Path | None = None, **section: Any) -> ClosedLoopRun:
     """Stage `closed_loop@strategy`; `section` is the closed_loop section of params.yaml."""
     if strategy not in STRATEGIES:
         raise ValueError(f"unknown strategy {strategy!r}; known: {', '.join(STRATEGIES)}")
     base = data_root(root)
-    settings = settings_from_params(**section)
+    default = default_opi_config(base) if strategy == "default_opi" else None
+    settings = settings_from_params(**section, default_opi=default)
     world = cohort_world(base, settings)
     with open_client(settings.scheduler, settings.workers) as client:
         episodes, traces = run_study(world, [strategy], settings, client)

@@ -42,6 +42,8 @@ def run_train(
     use_bias: bool,
     reward_on: str,
     state_scaling: str,
+    state: str,
+    step_limit: float,
     small_dataset_transitions: int,
     root: Path | None = None,
 ) -> TrainResult:
@@ -62,6 +64,8 @@ def run_train(
         use_bias=use_bias,
         reward_on=reward_on,
         state_scaling=state_scaling,
+        state=state,
+        step_limit=step_limit,
     )
     data = load_transition_set(base / "transitions")
     model = train(data, config)

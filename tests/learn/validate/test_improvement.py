@@ -26,10 +26,10 @@ def test_improvement_failure_is_loud(monkeypatch):
     data = random_set(rng)
     S = random_S(rng)
 
-    def wrong(S_, s, lo, hi, cfg):
+    def wrong(S_, s, params, lo, hi, norm, cfg):
         return hi  # always the upper bound: not the minimiser of this Q
 
-    monkeypatch.setattr(actions_module, "greedy_actions", wrong)
+    monkeypatch.setattr(actions_module, "greedy_updates", wrong)
     with pytest.raises(ImprovementError, match="algorithmic inconsistency"):
         validate(model_with(S, c_shift=10.0), data, NO_CV, cv=False)
 

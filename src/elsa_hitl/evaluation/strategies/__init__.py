@@ -9,6 +9,7 @@
 | random_search     | uniform random settings, recommends the best measured block     |
 | clinician_default | the mid-box setting, every block                                |
 | oracle            | the true optimum p*, every block (the upper bound)              |
+| default_opi       | OPI with the project's default configuration (`default_opi`)    |
 
 No strategy module imports the truth oracle (a layering contract enforces it); the oracle is
 handed p* as an array.
@@ -27,6 +28,7 @@ from elsa_hitl.evaluation.strategies.bo import GPBO, GPBOSettings
 from elsa_hitl.evaluation.strategies.cmaes import CMAES, CMAESSettings
 from elsa_hitl.evaluation.strategies.opi import OPIStrategy, OPIStrategySettings
 from elsa_hitl.evaluation.strategies.simple import FixedStrategy, RandomSearch, oracle
+from elsa_hitl.learn.config import DEFAULT_OPI
 
 STRATEGIES: tuple[str, ...] = (
     "thesis_opi",
@@ -36,10 +38,11 @@ STRATEGIES: tuple[str, ...] = (
     "random_search",
     "clinician_default",
     "oracle",
+    "default_opi",
 )
-"""Every strategy, in a fixed order (its index keys its random stream: never reorder)."""
+"""Every strategy, in a fixed order (its index keys its random stream: never reorder, append)."""
 
-OPI_STRATEGIES: tuple[str, ...] = ("thesis_opi", "iterated_opi")
+OPI_STRATEGIES: tuple[str, ...] = ("thesis_opi", "iterated_opi", "default_opi")
 """Strategies whose one-step recommendations are scored."""
 
 
@@ -55,6 +58,12 @@ class StrategySettings:
     """GP Bayesian optimisation."""
     cma_es: CMAESSettings = field(default_factory=CMAESSettings)
     """CMA-ES."""
+    default_opi: OPIStrategySettings = field(
+        default_factory=lambda: OPIStrategySettings(10, 3, DEFAULT_OPI)
+    )
+    """OPI with the project's default configuration (`learn.config.DEFAULT_OPI`, which the
+    default_opi stage trains): `exploration` protocol blocks, then retrained on every block
+    so far each `every` blocks."""
 
 
 def make_strategy(
@@ -73,6 +82,10 @@ def make_strategy(
         if settings.iterated_opi.every <= 0:
             raise ValueError("iterated_opi needs every > 0")
         return OPIStrategy(rng, settings.iterated_opi, bounds, name=name)
+    if name == "default_opi":
+        if settings.default_opi.every <= 0:
+            raise ValueError("default_opi needs every > 0")
+        return OPIStrategy(rng, settings.default_opi, bounds, name=name)
     if name == "gp_bo":
         return GPBO(rng, reward, settings.gp_bo, bounds)
     if name == "cma_es":

@@ -7,7 +7,9 @@ deployed from the last walked block for the rest of the budget:
 p_{k+1} = clip(p_k + pi(s_k), box), s_k the mean state (f - f_ref) of block k's valid cycles.
 Iterated OPI retrains on every block so far each `every` blocks and acts greedily in between.
 
-Both are scored as they are: the configuration is the thesis baseline, not tuned here.
+Both are scored as they are: the configuration is the thesis baseline, not tuned here. The
+`default_opi` strategy is the same class with the project's default configuration
+(`learn.config.DEFAULT_OPI`: a post-decision Q-function) and iterated retraining.
 Until a model exists the recommendation is the starting (mid-box) setting; afterwards it is
 the greedy update from the last walked block, i.e. the setting the policy would walk next.
 """
@@ -23,7 +25,7 @@ import pandas as pd
 from elsa_hitl.device import TABLE_5_2, TUNED_PARAMETERS, ParameterBounds
 from elsa_hitl.evaluation.strategies.base import FloatArray, MeasuredBlock, mid_box
 from elsa_hitl.learn.config import OPIConfig
-from elsa_hitl.learn.opi import OPIModel, SolverError, train
+from elsa_hitl.learn.opi import OPIModel, SolverError, mu_layout, train
 from elsa_hitl.learn.transitions import STATE_COLUMNS, TransitionSet, build_transition_set
 from elsa_hitl.sim.protocol import ProtocolConfig, random_schedule
 
@@ -49,6 +51,13 @@ class OPIStrategySettings:
     (the thesis protocol)."""
     config: OPIConfig = field(default_factory=OPIConfig)
     """The OPI configuration (default: the thesis baseline of Table 7.1)."""
+
+
+def smallest_curvature(model: OPIModel) -> float:
+    """lambda_min of the action block S_aa of a model's S (normalised units)."""
+    _, _, aa = mu_layout(model.config)
+    Saa = model.S[aa, aa]
+    return float(np.linalg.eigvalsh((Saa + Saa.T) / 2.0)[0])
 
 
 def transition_set(blocks: list[MeasuredBlock]) -> TransitionSet:
@@ -114,6 +123,9 @@ class OPIStrategy:
         """Training runs that failed (no usable transitions or every solver failed)."""
         self.greedy_steps: list[tuple[FloatArray, FloatArray]] = []
         """Every greedy step the policy took: (p_k, p_{k+1})."""
+        self.curvatures: list[float] = []
+        """Smallest eigenvalue of S_aa (normalised units) of every successful training run,
+        in order (the curvature-collapse diagnosis: against config.sdp_eps)."""
         self._next: FloatArray | None = None
 
     @property
@@ -137,6 +149,7 @@ class OPIStrategy:
             if len(data.pairs) == 0:
                 raise ValueError("no trainable transition")
             self._model = train_locked(data, self._settings.config)
+            self.curvatures.append(smallest_curvature(self._model))
         except (ValueError, SolverError, np.linalg.LinAlgError):
             self.failures += 1
 

@@ -30,7 +30,7 @@ from elsa_hitl.learn.opi.evaluation import (
     residual_rows,
     solve_evaluation,
 )
-from elsa_hitl.learn.opi.improvement import action_box, all_greedy, greedy_actions
+from elsa_hitl.learn.opi.improvement import action_box, all_greedy, greedy_actions, greedy_updates
 from elsa_hitl.learn.opi.loop import History, policy_iteration, stop_rule
 from elsa_hitl.learn.opi.model import OPIModel, appendix_e_identity, train
 from elsa_hitl.learn.opi.quadratic import (
@@ -66,6 +66,7 @@ __all__ = [
     "gram",
     "gram_root",
     "greedy_actions",
+    "greedy_updates",
     "matrix_to_theta",
     "mean_pair_cost",
     "mu_layout",

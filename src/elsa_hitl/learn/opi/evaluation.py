@@ -35,7 +35,6 @@ from numpy.typing import NDArray
 from elsa_hitl.learn.config import OPIConfig
 from elsa_hitl.learn.opi.costs import CostModel
 from elsa_hitl.learn.opi.quadratic import (
-    build_mu,
     features_of,
     lift_matrix,
     matrix_to_theta,
@@ -43,7 +42,7 @@ from elsa_hitl.learn.opi.quadratic import (
     svec_weights,
     theta_to_matrix,
 )
-from elsa_hitl.learn.opi.scaling import Normalisers
+from elsa_hitl.learn.opi.scaling import Normalisers, block_mu
 from elsa_hitl.learn.transitions import TransitionSet
 
 FloatArray = NDArray[np.float64]
@@ -60,10 +59,12 @@ class SolverError(RuntimeError):
     """Every configured solver failed on a policy-evaluation problem."""
 
 
-def current_features(s_tilde: FloatArray, a_tilde: FloatArray, config: OPIConfig) -> FloatArray:
-    """x_i for the states of one block (n_k, 6), all with that block's action a_k (3,);
-    shape (n_k, 55)."""
-    return features_of(build_mu(s_tilde, np.repeat(a_tilde[None, :], len(s_tilde), 0), config))
+def current_features(
+    data: TransitionSet, k: int, a_tilde: FloatArray, norm: Normalisers, config: OPIConfig
+) -> FloatArray:
+    """x_i for the states of block k, all with that block's action a_k (3,), normalised;
+    shape (n_k, 55) for the thesis's mu (n_mu (n_mu + 1) / 2 in general)."""
+    return features_of(block_mu(data, k, a_tilde, norm, config))
 
 
 # --------------------------------------------------------------------------- 1. materialised
@@ -84,8 +85,8 @@ def residual_rows(
     rows, offs = [], []
     a_t = norm.actions(data.actions)
     for t, (k, j) in enumerate(data.pairs):
-        x = current_features(norm.states(data.states[k]), a_t[t], config)
-        y = features_of(build_mu(norm.states(data.states[j]), next_actions[j], config))
+        x = current_features(data, k, a_t[t], norm, config)
+        y = features_of(block_mu(data, j, next_actions[j], norm, config))
         rows.append((x[:, None, :] - config.gamma * y[None, :, :]).reshape(-1, x.shape[1]))
         offs.append((costs.rho(t, k)[:, None] - costs.q(j)[None, :]).ravel())
     return np.vstack(rows), np.concatenate(offs)
@@ -105,9 +106,8 @@ def bellman_residuals(
     out = []
     a_t = norm.actions(data.actions)
     for t, (k, j) in enumerate(data.pairs):
-        qa = current_features(norm.states(data.states[k]), a_t[t], config) @ theta
-        mu_next = build_mu(norm.states(data.states[j]), next_actions[j], config)
-        qb = features_of(mu_next) @ theta
+        qa = current_features(data, k, a_t[t], norm, config) @ theta
+        qb = features_of(block_mu(data, j, next_actions[j], norm, config)) @ theta
         rho = costs.rho(t, k)
         out.append(((qa + rho)[:, None] - (config.gamma * qb - costs.h_next[j])[None, :]).ravel())
     return np.concatenate(out)
@@ -149,15 +149,14 @@ def current_sums(
     out: CurrentSums = CurrentSums([], [], [], [], [], [])
     a_t = norm.actions(data.actions)
     for t, (k, _) in enumerate(data.pairs):
-        sk = norm.states(data.states[k])
-        x = current_features(sk, a_t[t], config)
+        x = current_features(data, k, a_t[t], norm, config)
         rho = costs.rho(t, k)
         out.xx.append(x.T @ x)
         out.xsum.append(x.sum(axis=0))
         out.xrho.append(x.T @ rho)
         out.rho_sum.append(float(rho.sum()))
         out.rho_sq.append(float(rho @ rho))
-        out.n.append(len(sk))
+        out.n.append(len(data.states[k]))
     return out
 
 
@@ -191,7 +190,7 @@ def gram(
     y_cache: dict[int, tuple[FloatArray, FloatArray, FloatArray, float, float]] = {}
     for t, (_, j) in enumerate(data.pairs):
         if j not in y_cache:
-            y = features_of(build_mu(norm.states(data.states[j]), next_actions[j], config))
+            y = features_of(block_mu(data, j, next_actions[j], norm, config))
             q = costs.q(j)
             y_cache[j] = (y.T @ y, y.sum(axis=0), y.T @ q, float(q.sum()), float(q @ q))
         yy, ysum, yq, qsum, qq = y_cache[j]

@@ -15,7 +15,7 @@ from numpy.typing import NDArray
 
 from elsa_hitl.learn.config import OPIConfig
 from elsa_hitl.learn.opi.quadratic import mu_layout
-from elsa_hitl.learn.opi.scaling import Normalisers
+from elsa_hitl.learn.opi.scaling import Normalisers, q_actions, q_states
 from elsa_hitl.learn.transitions import TransitionSet
 
 FloatArray = NDArray[np.float64]
@@ -46,7 +46,8 @@ def greedy_actions(
 ) -> FloatArray:
     """Exact minimiser of Q(s, .) over the box [lo, hi] for every state (Eq. 5.15).
 
-    s_tilde (m, 6), lo/hi (m, 3) in normalised action units -> (m, 3). Enumerates the 27
+    s_tilde (m, n_state) the state part of mu, lo/hi (m, 3) the box of its action part
+    (normalised; `greedy_updates` maps post-decision coordinates) -> (m, 3). Enumerates the 27
     faces of the box (each coordinate free, at its lower or at its upper bound); on each
     face the free coordinates solve the restricted stationarity equations; the best feasible
     candidate is the global minimum of this convex problem (S_aa > 0). States are processed
@@ -83,19 +84,48 @@ def greedy_actions(
 def action_box(
     params: FloatArray, norm: Normalisers, config: OPIConfig
 ) -> tuple[FloatArray, FloatArray]:
-    """Normalised admissible box (Eq. 5.4) for parameters (m, 3): (lo, hi), each (m, 3)."""
+    """Normalised admissible box (Eq. 5.4) for parameters (m, 3): (lo, hi), each (m, 3),
+    intersected with the trust region |a_i| <= step_limit when `config.step_limit` > 0."""
     lo, hi = config.bounds.action_box(params)
-    return norm.actions(lo), norm.actions(hi)
+    lo_t, hi_t = norm.actions(lo), norm.actions(hi)
+    if config.step_limit > 0:
+        lo_t = np.maximum(lo_t, -config.step_limit)
+        hi_t = np.minimum(hi_t, config.step_limit)
+    return lo_t, hi_t
+
+
+def greedy_updates(
+    S: FloatArray,
+    s_q: FloatArray,
+    params: FloatArray,
+    lo: FloatArray,
+    hi: FloatArray,
+    norm: Normalisers,
+    config: OPIConfig,
+) -> FloatArray:
+    """pi(s) in normalised action units (m, 3) for the state parts s_q (m, n_state) of states
+    of blocks at parameters params (m, 3), each in its action box [lo, hi] (m, 3).
+
+    With the thesis's mu the QP variable is the action itself; with a post-decision mu it is
+    p_tilde + a_tilde over the shifted box, and the action is recovered by subtracting p_tilde
+    (the same problem in other coordinates)."""
+    if not config.post_decision:
+        return greedy_actions(S, s_q, lo, hi, config)
+    shift = q_actions(np.zeros_like(lo), params, norm, config)
+    x = greedy_actions(S, s_q, lo + shift, hi + shift, config)
+    return np.asarray(np.clip(x - shift, lo, hi), dtype=float)
 
 
 def state_boxes(
     data: TransitionSet, norm: Normalisers, config: OPIConfig
-) -> tuple[FloatArray, FloatArray, FloatArray]:
-    """Every state of every block, normalised (n_states, 6), with its own block's box
-    (Eq. 5.4): (s_tilde, lo, hi)."""
+) -> tuple[FloatArray, FloatArray, FloatArray, FloatArray]:
+    """Every state of every block with its block's parameters and box (Eq. 5.4):
+    (s_q, params, lo, hi): the state part of mu (n_states, n_state), the parameters
+    (n_states, 3, physical) and the normalised action box (n_states, 3) each."""
     sizes = [len(s) for s in data.states]
-    lo, hi = action_box(np.repeat(data.params, sizes, axis=0), norm, config)
-    return norm.states(np.vstack(data.states)), lo, hi
+    params = np.repeat(data.params, sizes, axis=0)
+    lo, hi = action_box(params, norm, config)
+    return q_states(np.vstack(data.states), params, norm, config), params, lo, hi
 
 
 def all_greedy(
@@ -103,6 +133,6 @@ def all_greedy(
 ) -> list[FloatArray]:
     """pi(s) for every state of every block, each in its own block's box (one batched QP);
     per block b an array (n_b, 3), normalised units."""
-    s_tilde, lo, hi = state_boxes(data, norm, config)
-    acts = greedy_actions(S, s_tilde, lo, hi, config)
+    s_q, params, lo, hi = state_boxes(data, norm, config)
+    acts = greedy_updates(S, s_q, params, lo, hi, norm, config)
     return np.split(acts, np.cumsum([len(s) for s in data.states])[:-1])

@@ -20,10 +20,10 @@ from elsa_hitl.gait.features import FEATURES
 from elsa_hitl.learn.config import OPIConfig
 from elsa_hitl.learn.opi.costs import CostModel, cost_model, mean_pair_cost
 from elsa_hitl.learn.opi.evaluation import fresh_evaluation_problems
-from elsa_hitl.learn.opi.improvement import action_box, greedy_actions
+from elsa_hitl.learn.opi.improvement import action_box, greedy_updates
 from elsa_hitl.learn.opi.loop import History, policy_iteration
-from elsa_hitl.learn.opi.quadratic import build_mu, q_value
-from elsa_hitl.learn.opi.scaling import Normalisers, fit_normalisers
+from elsa_hitl.learn.opi.quadratic import q_value
+from elsa_hitl.learn.opi.scaling import Normalisers, block_mu, fit_normalisers, q_mu, q_states
 from elsa_hitl.learn.transitions import TransitionSet
 
 FloatArray = NDArray[np.float64]
@@ -42,18 +42,23 @@ class OPIModel:
     feature_reference: FloatArray | None = None
     meta: dict[str, Any] = field(default_factory=dict)
 
-    def q(self, s: ArrayLike, a: ArrayLike) -> FloatArray:
-        """Q(s, a) for physical states (m, 6) and actions (m, 3) -> (m,)."""
-        s_t = self.normalisers.states(np.atleast_2d(s))
+    def q(self, s: ArrayLike, a: ArrayLike, params: ArrayLike | None = None) -> FloatArray:
+        """Q(s, a) for physical states (m, 6) and actions (m, 3) -> (m,); `params` (m, 3) or
+        (3,), the block parameters, is needed when the Q-function sees them (config.state)."""
+        if params is None and (self.config.sees_parameters or self.config.post_decision):
+            raise ValueError(f"a Q-function on state {self.config.state!r} needs params")
+        s2 = np.atleast_2d(np.asarray(s, float))
+        p = np.zeros(3) if params is None else params
         a_t = self.normalisers.actions(np.atleast_2d(a))
-        return q_value(self.S, build_mu(s_t, a_t, self.config))
+        return q_value(self.S, q_mu(s2, p, a_t, self.normalisers, self.config))
 
     def policy(self, s: ArrayLike, params: ArrayLike) -> FloatArray:
         """Greedy physical updates for physical states (m, 6) at parameters (m, 3)."""
-        s_t = self.normalisers.states(np.atleast_2d(s))
-        p = np.broadcast_to(np.asarray(params, float), (s_t.shape[0], 3))
+        s2 = np.atleast_2d(np.asarray(s, float))
+        p = np.broadcast_to(np.asarray(params, float), (s2.shape[0], 3))
         lo, hi = action_box(p, self.normalisers, self.config)
-        a_t = greedy_actions(self.S, s_t, lo, hi, self.config)
+        s_q = q_states(s2, p, self.normalisers, self.config)
+        a_t = greedy_updates(self.S, s_q, p, lo, hi, self.normalisers, self.config)
         return np.asarray(a_t * self.normalisers.action_scale, dtype=float)
 
     def recommend(self, state: ArrayLike, current_parameters: ArrayLike) -> FloatArray:
@@ -149,7 +154,7 @@ def appendix_e_identity(model: OPIModel, data: TransitionSet) -> dict[str, float
     pairs = 0
     for t, (k, j) in enumerate(data.pairs):
         ni, nj = len(data.states[k]), len(data.states[j])
-        mu = build_mu(norm.states(data.states[k]), np.repeat(a_t[t][None, :], ni, 0), cfg)
+        mu = block_mu(data, k, a_t[t], norm, cfg)
         total_q += float(q_value(model.S, mu).sum()) * nj
         pairs += ni * nj
     mean_u = mean_pair_cost(cost_model(data, norm, cfg), data)

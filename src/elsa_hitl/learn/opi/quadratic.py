@@ -19,17 +19,20 @@ FloatArray = NDArray[np.float64]
 
 
 def mu_layout(config: OPIConfig) -> tuple[int | None, slice, slice]:
-    """Indices in mu of the bias (None without), the states and the actions."""
+    """Indices in mu of the bias (None without), the state part and the action part
+    (`OPIConfig.state`: 6 features in the thesis; parameters or nothing in its variants)."""
     off = 1 if config.use_bias else 0
+    n = config.n_state
     return (
         (0 if config.use_bias else None),
-        slice(off, off + config.n_features),
-        slice(off + config.n_features, off + config.n_features + config.n_actions),
+        slice(off, off + n),
+        slice(off + n, off + n + config.n_actions),
     )
 
 
 def build_mu(s: FloatArray, a: FloatArray, config: OPIConfig) -> FloatArray:
-    """mu = [1; s; a] per row (Eq. 6.1): s (m, 6), a (m, 3) normalised -> (m, n_mu)."""
+    """mu = [1; s; a] per row (Eq. 6.1): s (m, n_state), a (m, 3) normalised -> (m, n_mu)
+    (s and a are the state and action parts of `scaling.q_mu`; the thesis's s and a)."""
     parts = [np.ones((s.shape[0], 1))] if config.use_bias else []
     return np.hstack([*parts, s, a])
 

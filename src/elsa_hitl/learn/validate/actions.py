@@ -16,8 +16,8 @@ import numpy as np
 from numpy.typing import NDArray
 
 from elsa_hitl.device import TUNED_PARAMETERS
-from elsa_hitl.learn.opi import OPIModel, greedy_actions
-from elsa_hitl.learn.opi.improvement import state_boxes
+from elsa_hitl.learn.opi import OPIModel
+from elsa_hitl.learn.opi.improvement import greedy_updates, state_boxes
 from elsa_hitl.learn.transitions import TransitionSet
 
 FloatArray = NDArray[np.float64]
@@ -33,6 +33,8 @@ class ActionDistribution:
 
     states: FloatArray
     """Every state of every block, physical units, shape (n_states, 6)."""
+    params: FloatArray
+    """Each state's block parameters, physical units, shape (n_states, 3)."""
     lo: FloatArray
     """Lower bound of each state's box (Eq. 5.4), shape (n_states, 3)."""
     hi: FloatArray
@@ -87,8 +89,8 @@ def action_distribution(
 ) -> ActionDistribution:
     """The greedy policy on every state of `data`, each in its own block's box."""
     cfg, norm = model.config, model.normalisers
-    s_tilde, lo, hi = state_boxes(data, norm, cfg)
-    a = greedy_actions(model.S, s_tilde, lo, hi, cfg)
+    s_q, params, lo, hi = state_boxes(data, norm, cfg)
+    a = greedy_updates(model.S, s_q, params, lo, hi, norm, cfg)
     sizes = [len(s) for s in data.states]
     starts = np.cumsum([0, *sizes])
     current = np.concatenate([np.arange(starts[k], starts[k + 1]) for k in data.pairs[:, 0]])
@@ -97,6 +99,7 @@ def action_distribution(
     )
     return ActionDistribution(
         states=np.vstack(data.states),
+        params=params,
         lo=lo,
         hi=hi,
         greedy=a,

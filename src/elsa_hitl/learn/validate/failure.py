@@ -41,9 +41,10 @@ import pandas as pd
 from numpy.typing import NDArray
 
 from elsa_hitl.device import TUNED_PARAMETERS
-from elsa_hitl.learn.opi import OPIModel, greedy_actions, train
-from elsa_hitl.learn.opi.improvement import action_box
+from elsa_hitl.learn.opi import OPIModel, train
+from elsa_hitl.learn.opi.improvement import action_box, greedy_updates
 from elsa_hitl.learn.opi.quadratic import mu_layout
+from elsa_hitl.learn.opi.scaling import q_states
 from elsa_hitl.learn.transitions import TransitionSet
 from elsa_hitl.learn.validate.actions import ActionDistribution, action_distribution
 from elsa_hitl.learn.validate.settings import ValidationSettings
@@ -297,7 +298,7 @@ def oscillation(model: OPIModel, data: TransitionSet, settings: ValidationSettin
     path, steps = [p.copy()], []
     for _ in range(settings.oscillation_steps):
         lo, hi = action_box(p, norm, cfg)
-        a = greedy_actions(model.S, norm.states(s), lo, hi, cfg) * scale
+        a = greedy_updates(model.S, q_states(s, p, norm, cfg), p, lo, hi, norm, cfg) * scale
         p = np.clip(p + a, cfg.bounds.lower, cfg.bounds.upper)
         s = np.column_stack([np.ones(len(p)), p / scale]) @ W
         path.append(p.copy())

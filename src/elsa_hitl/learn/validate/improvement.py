@@ -12,7 +12,8 @@ from typing import Any
 import numpy as np
 from numpy.typing import NDArray
 
-from elsa_hitl.learn.opi import OPIModel, build_mu, q_value
+from elsa_hitl.learn.opi import OPIModel, q_value
+from elsa_hitl.learn.opi.scaling import q_mu
 from elsa_hitl.learn.validate.actions import ActionDistribution
 
 FloatArray = NDArray[np.float64]
@@ -43,9 +44,10 @@ class PolicyImprovement:
 
 def policy_improvement(model: OPIModel, actions: ActionDistribution) -> PolicyImprovement:
     """Eq. 6.5 on every current state of `actions`; raises ImprovementError on a violation."""
-    s_cur = model.normalisers.states(actions.states[actions.current])
-    q_pi = q_value(model.S, build_mu(s_cur, actions.greedy_current, model.config))
-    q_d = q_value(model.S, build_mu(s_cur, actions.data_actions, model.config))
+    norm, cfg = model.normalisers, model.config
+    s_cur, p_cur = actions.states[actions.current], actions.params[actions.current]
+    q_pi = q_value(model.S, q_mu(s_cur, p_cur, actions.greedy_current, norm, cfg))
+    q_d = q_value(model.S, q_mu(s_cur, p_cur, actions.data_actions, norm, cfg))
     slack = 1e-9 * (1.0 + np.abs(q_d))
     violations = int(np.sum(q_pi > q_d + slack))
     if violations:

@@ -12,7 +12,9 @@ from typing import Any
 import numpy as np
 from numpy.typing import NDArray
 
-from elsa_hitl.learn.opi import OPIModel, greedy_actions
+from elsa_hitl.learn.opi import OPIModel
+from elsa_hitl.learn.opi.improvement import greedy_updates
+from elsa_hitl.learn.opi.scaling import q_states
 from elsa_hitl.learn.validate.actions import ActionDistribution
 from elsa_hitl.learn.validate.settings import ValidationSettings
 
@@ -43,7 +45,8 @@ def sensitivity(
     rng = np.random.default_rng(settings.seed)
     sd = s_all.std(axis=0)
     delta = rng.normal(0.0, 1.0, s_all.shape) * (settings.sensitivity_rel * sd)
-    a_pert = greedy_actions(model.S, norm.states(s_all + delta), actions.lo, actions.hi, cfg)
+    s_q = q_states(s_all + delta, actions.params, norm, cfg)
+    a_pert = greedy_updates(model.S, s_q, actions.params, actions.lo, actions.hi, norm, cfg)
     ds = np.linalg.norm(delta / norm.state_scale, axis=1)
     sens = np.linalg.norm(a_pert - actions.greedy, axis=1) / np.where(ds > 0, ds, np.nan)
     return Sensitivity(np.sort(sens[np.isfinite(sens)]))

@@ -72,7 +72,7 @@ default_opi:                # the project's default OPI configuration (learn.con
   reward_on: next
   state_scaling: max_abs
   state: post_decision      # Q of the post-decision parameters p + a (not the gait features)
-  step_limit: 0.0           # trust region (0: off)
+  step_limit: 0.5           # trust region: |a_i| <= 0.5 x half range (a quarter of the range) per block
 
 validate:
   cv_folds: 5               # grouped by real transition (design decision 6)

@@ -4,7 +4,8 @@ Prints, side by side in one run:
 1. one policy-evaluation step fitted both ways, materialised residual rows in cvxpy vs the
    exact Gram form: both times, their ratio (target >= 500x) and the relative difference of
    the two S (target < 1e-6);
-2. the full baseline training time (target < 2 s);
+2. the full training time of the thesis-faithful baseline and of the default configuration
+   (learn.config.DEFAULT_OPI, the post-decision Q; target < 2 s each), side by side;
 3. 100x the default data (blocks replicated with jitter, about 5,300 blocks): training time
    and peak memory (target < 60 s, < 2 GB).
 Usage: python benchmarks/bench_opi.py [--skip-materialised]
@@ -20,7 +21,7 @@ import tracemalloc
 import cvxpy as cp
 import numpy as np
 
-from elsa_hitl.learn.config import OPIConfig
+from elsa_hitl.learn.config import DEFAULT_OPI, OPIConfig
 from elsa_hitl.learn.opi import (
     SOLVER_OPTIONS,
     cost_model,
@@ -122,6 +123,14 @@ def main() -> None:
     n_it, rule = len(model.history.delta), model.history.stop_rule
     t_train = time.perf_counter() - t0
     print(f"baseline training: {t_train:.2f} s for {n_it} iterations (target < 2 s), stop: {rule}")
+    t0 = time.perf_counter()
+    default = train(data, DEFAULT_OPI)
+    t_default = time.perf_counter() - t0
+    print(
+        f"default training (post-decision Q): {t_default:.2f} s for "
+        f"{len(default.history.delta)} iterations (target < 2 s), stop: "
+        f"{default.history.stop_rule}; ratio baseline / default {t_train / t_default:.1f}x"
+    )
     big = replicate(data, 100, np.random.default_rng(0))
     t0 = time.perf_counter()
     m_big = train(big, config)

@@ -56,3 +56,19 @@ def test_closed_loop_section_mirrors_the_study_settings():
     from elsa_hitl.evaluation.study import ClosedLoopSettings, settings_from_params
 
     assert settings_from_params(**PARAMS["closed_loop"]) == ClosedLoopSettings()
+
+
+def test_default_opi_section_mirrors_the_default_configuration():
+    from elsa_hitl.evaluation.strategies import StrategySettings
+    from elsa_hitl.learn.config import DEFAULT_OPI, THESIS_OPI, OPIConfig, config_from_params
+
+    assert config_from_params(**PARAMS["default_opi"]) == DEFAULT_OPI
+    assert THESIS_OPI == OPIConfig()  # the thesis-faithful configuration keeps its name
+    assert StrategySettings().default_opi.config == DEFAULT_OPI
+    # the default differs from the thesis in exactly the documented fields
+    diff = {
+        f.name
+        for f in dataclasses.fields(OPIConfig)
+        if getattr(DEFAULT_OPI, f.name) != getattr(THESIS_OPI, f.name)
+    }
+    assert diff == {"state", "R_a_per_dim_scale", "step_limit"}

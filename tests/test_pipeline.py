@@ -106,8 +106,12 @@ def test_repro_builds_the_book(project):
         "cohort",
         "closed_loop@thesis_opi",
         "closed_loop@oracle",
+        "default_opi",
+        "closed_loop_default_opi",
         "dataset_size",
+        "deployment",
         "compare",
+        "diagnosis",
         "book",
     ):
         assert f"Running stage '{stage}'" in first
@@ -126,6 +130,10 @@ def test_repro_builds_the_book(project):
         "11_closed_loop_gp_bo",
         "12_dataset_size",
         "13_compare",
+        "11_closed_loop_default_opi",
+        "14_diagnosis",
+        "15_default_opi",
+        "16_deployment",
     ):
         assert (html / "executed" / f"{page}.html").is_file()
     assert "Figure 5.1" in (html / "executed" / "02_extract_features.html").read_text()
@@ -172,6 +180,34 @@ def test_closed_loop_study_runs_in_the_dag(project):
         text = (proj / "book" / "_build" / "html" / "executed" / page).read_text()
         # as a reader sees it: entities decoded, Sphinx's typographic apostrophes plain
         assert first_clause in html.unescape(text).replace("\u2019", "'"), page
+
+
+def test_default_configuration_beside_the_thesis_and_the_diagnosis(project):
+    """Issue 14 on the default participant: the default trains, passes every failure check the
+    thesis-faithful model fails, and its one-step recommendation improves the truth from at
+    least 90 % of the blocks; the diagnosis finds the thesis baseline floored."""
+    import pandas as pd
+
+    proj = project[0]
+    metrics = proj / "data" / "metrics"
+    default = json.loads((metrics / "default_opi.json").read_text())
+    thesis = json.loads((metrics / "baseline.json").read_text())
+    assert default["failure_flags"] == 0 and thesis["failure_flags"] >= 3
+    one_step = json.loads((metrics / "default_opi_one_step.json").read_text())
+    assert one_step["default_one_step_share"] >= 0.9
+    assert one_step["default_one_step_share"] > one_step["thesis_one_step_share"]
+    mech = pd.read_csv(proj / "data" / "diagnosis" / "mechanism.csv").set_index("variant")
+    assert mech.loc["thesis baseline", "floored"]
+    assert not mech.loc["post-decision Q (the default)", "floored"]
+    episodes = pd.read_parquet(
+        proj / "data" / "closed_loop" / "runs" / "default_opi" / "episodes.parquet"
+    )
+    assert len(episodes) == SMALL_STUDY["participants"] * SMALL_STUDY["seeds"]
+    deployed = pd.read_parquet(proj / "data" / "closed_loop" / "deployment" / "traces.parquet")
+    assert (
+        deployed["block"].max()
+        == SMALL_STUDY["deployment_exploration"] + SMALL_STUDY["deployment_blocks"]
+    )
 
 
 def test_executed_notebooks_have_no_errors_or_timestamps(project):

@@ -7,6 +7,7 @@ import pandas as pd
 import pytest
 from scipy import stats
 
+from elsa_hitl.device import TABLE_5_2, TUNED_PARAMETERS
 from elsa_hitl.evaluation.closed_loop import (
     EpisodeResult,
     EpisodeSpec,
@@ -20,6 +21,7 @@ from elsa_hitl.evaluation.closed_loop import (
 from elsa_hitl.evaluation.strategies import STRATEGIES, StrategySettings, make_strategy
 from elsa_hitl.evaluation.strategies.opi import OPIStrategySettings
 from elsa_hitl.evaluation.strategies.simple import RandomSearch
+from elsa_hitl.learn.config import DEFAULT_OPI
 from tests.evaluation.fakes import FakeBlock, QuadraticTruth, fake_walk
 
 TRUTH = QuadraticTruth()
@@ -175,3 +177,83 @@ def test_wilcoxon_without_the_reference_is_empty_and_headline_still_reads() -> N
         "After 50 blocks, the thesis OPI leaves the median participant 40 % of J's range below "
         "their true optimum; the untuned mid-box default 20 % (no learning strategy does better)."
     )
+
+
+def test_strategy_indices_only_grow() -> None:
+    """A strategy's index keys its random stream: new strategies are appended, never inserted."""
+    assert STRATEGIES[:7] == (
+        "thesis_opi",
+        "iterated_opi",
+        "gp_bo",
+        "cma_es",
+        "random_search",
+        "clinician_default",
+        "oracle",
+    )
+    assert STRATEGIES[7] == "default_opi"
+
+
+def test_default_opi_tunes_a_quadratic_participant_and_the_thesis_opi_does_not() -> None:
+    """Known answer: on a participant whose ratings and reward follow a quadratic of p
+    (tests/evaluation/fakes.py), the post-decision default finds the optimum within a few
+    per cent of J's range; the thesis OPI, which does not see p, stays far from it."""
+    settings = StrategySettings(
+        thesis_opi=OPIStrategySettings(10, 0),
+        default_opi=OPIStrategySettings(10, 3, DEFAULT_OPI),
+    )
+    specs = [EpisodeSpec(0, s, n) for s in range(3) for n in ("thesis_opi", "default_opi")]
+    res = run_episodes(specs, [None], [TRUTH], fake_walk(TRUTH), None, 30, 7, settings)
+    final = {
+        n: np.median([r.final_regret for r in res if r.strategy == n])
+        for n in ("thesis_opi", "default_opi")
+    }
+    assert final["default_opi"] < 0.05
+    assert final["thesis_opi"] > 3 * final["default_opi"]
+    for r in res:  # the first model's curvature is recorded: floored or not, it is finite
+        assert (
+            np.isfinite(r.curvature) and r.curvature >= 0.99e-6
+        )  # the SDP floor, to solver accuracy
+
+
+def test_headline_names_the_default_opi_with_its_test() -> None:
+    from elsa_hitl.evaluation.closed_loop import headline
+
+    summary = pd.DataFrame(
+        {
+            "strategy": ["thesis_opi", "gp_bo", "default_opi"],
+            "final_regret_median": [0.3, 0.04, 0.06],
+        }
+    )
+    tests = pd.DataFrame(
+        {
+            "strategy": ["thesis_opi", "default_opi"],
+            "metric": ["final_regret", "final_regret"],
+            "p_value": [0.001, 0.2],
+        }
+    )
+    assert headline(summary, tests, 50) == (
+        "After 50 blocks, GP-BO leaves the median participant 4 % of J's range below their true "
+        "optimum; the thesis OPI leaves 30 % (paired Wilcoxon against GP-BO p = 0.001); the "
+        "default OPI (post-decision Q) leaves 6 % (paired Wilcoxon against GP-BO p = 0.2)."
+    )
+
+
+def test_deployment_stability_on_hand_made_walks() -> None:
+    from elsa_hitl.evaluation.metrics import deployment_stability
+
+    width = TABLE_5_2.upper - TABLE_5_2.lower
+    flip = np.array([TABLE_5_2.lower + (0.2 + 0.6 * (b % 2)) * width for b in range(10)])
+    settle = np.array([TABLE_5_2.lower + min(b, 4) * 0.1 * width for b in range(10)])
+    rows = []
+    for name, walked in (("flip", flip), ("settle", settle)):
+        for b in range(10):
+            rows.append(
+                {"member": 0, "seed": 0, "strategy": name, "block": b + 1,
+                 **{f"walked_{n}": walked[b, i] for i, n in enumerate(TUNED_PARAMETERS)}}
+            )  # fmt: skip
+    out = deployment_stability(pd.DataFrame(rows), first_deployed=3).set_index("strategy")
+    # blocks 3..10: the flip-flop reverses on every pair of steps, 0.6 of the range each
+    assert out.loc["flip", "reversal_share"] == 1.0 and not out.loc["flip", "settled"]
+    assert out.loc["flip", "mean_step"] == pytest.approx(0.6)
+    # the settling walk moves 0.1 per block up to block 5, then stays
+    assert out.loc["settle", "reversal_share"] == 0.0 and out.loc["settle", "settled"]

@@ -85,6 +85,7 @@ DEFAULT = {  # the default_opi section with fewer iterations
     **{k: v for k, v in TRAIN.items() if k != "small_dataset_transitions"},
     "R_a_per_dim_scale": "0,0,0",
     "state": "post_decision",
+    "step_limit": 0.5,
 }
 
 

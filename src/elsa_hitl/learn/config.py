@@ -247,9 +247,10 @@ THESIS_OPI = OPIConfig()
 DEFAULT_OPI = OPIConfig(
     R_a_per_dim_scale=(0.0, 0.0, 0.0),
     state="post_decision",
-    step_limit=0.0,
+    step_limit=0.5,
 )
 """The project's default configuration (the `default_opi` section), chosen on the virtual
-cohort against the truth (docs/decisions.md, design decision 10): the Q-function of the
-post-decision parameters p + a instead of the gait features, and no action cost (which a
-post-decision Q cannot represent; the truth's J has none). Everything else is the thesis's."""
+cohort against the truth (docs/decisions.md, "Making OPI tune"): the Q-function of the
+post-decision parameters p + a instead of the gait features, no action cost (which a
+post-decision Q cannot represent; the truth's J has none) and a trust region of half of each
+parameter's half range per block (a quarter of its range). Everything else is the thesis's."""

@@ -3,6 +3,8 @@
 import numpy as np
 import pytest
 
+from elsa_hitl.learn.config import OPIConfig
+from elsa_hitl.learn.opi import train
 from elsa_hitl.learn.validate import ImprovementError, ValidationSettings, validate
 from elsa_hitl.learn.validate import actions as actions_module
 from elsa_hitl.learn.validate.actions import action_distribution
@@ -50,3 +52,22 @@ def test_gain_is_q_of_data_minus_q_of_policy():
     assert imp.q_data[0] == pytest.approx(mu @ model.S @ mu, rel=1e-12)
     gain = imp.metrics()["mean_predicted_gain"]
     assert gain == pytest.approx(np.mean(imp.q_data - imp.q_policy), rel=1e-12)
+
+
+def test_with_a_trust_region_only_data_actions_inside_it_are_compared():
+    """The greedy step minimises Q over the box and the trust region: a data action outside
+    the region is no candidate, so Eq. 6.5 is checked on the others and holds there."""
+    rng = np.random.default_rng(21)
+    data = random_set(rng, n_blocks=8)
+    model = train(
+        data, OPIConfig(state="post_decision", R_a_per_dim_scale=(0, 0, 0), step_limit=1.0)
+    )
+    acts = action_distribution(model, data, 1e-6)
+    cur = acts.current
+    inside = np.all(
+        (acts.data_actions >= acts.lo[cur] - 1e-9) & (acts.data_actions <= acts.hi[cur] + 1e-9),
+        axis=1,
+    )
+    assert 0 < inside.sum() < inside.size  # both kinds occur in this set
+    imp = policy_improvement(model, acts)
+    assert imp.q_data.shape == (int(inside.sum()),) and imp.violations == 0

@@ -38,16 +38,32 @@ class PolicyImprovement:
         """The improvement entries of `Validation.metrics`."""
         return {
             "improvement_violations": self.violations,
-            "mean_predicted_gain": float(np.mean(self.q_data - self.q_policy)),
+            "mean_predicted_gain": float(np.mean(self.q_data - self.q_policy))
+            if self.q_data.size
+            else float("nan"),
         }
 
 
 def policy_improvement(model: OPIModel, actions: ActionDistribution) -> PolicyImprovement:
-    """Eq. 6.5 on every current state of `actions`; raises ImprovementError on a violation."""
+    """Eq. 6.5 on every current state of `actions` whose data action lies in the policy's own
+    box; raises ImprovementError on a violation.
+
+    The greedy step minimises Q over the box of Eq. 5.4, intersected with the trust region when
+    `step_limit` > 0; a data action outside the trust region is not a candidate of that
+    minimisation, so Eq. 6.5 does not apply to it (without a trust region every data action is
+    admissible, p_{k+1} being a block's parameters, and every state is checked)."""
     norm, cfg = model.normalisers, model.config
-    s_cur, p_cur = actions.states[actions.current], actions.params[actions.current]
-    q_pi = q_value(model.S, q_mu(s_cur, p_cur, actions.greedy_current, norm, cfg))
-    q_d = q_value(model.S, q_mu(s_cur, p_cur, actions.data_actions, norm, cfg))
+    cur = actions.current
+    tol = 1e-9
+    inside = np.all(
+        (actions.data_actions >= actions.lo[cur] - tol)
+        & (actions.data_actions <= actions.hi[cur] + tol),
+        axis=1,
+    )
+    cur, data_actions = cur[inside], actions.data_actions[inside]
+    s_cur, p_cur = actions.states[cur], actions.params[cur]
+    q_pi = q_value(model.S, q_mu(s_cur, p_cur, actions.greedy[cur], norm, cfg))
+    q_d = q_value(model.S, q_mu(s_cur, p_cur, data_actions, norm, cfg))
     slack = 1e-9 * (1.0 + np.abs(q_d))
     violations = int(np.sum(q_pi > q_d + slack))
     if violations:

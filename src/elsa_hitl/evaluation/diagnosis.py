@@ -13,7 +13,8 @@ the mechanism apart on the default participant's data, one change at a time:
 * gamma = 0: the immediate cost alone, no bootstrap;
 * lambda_h = 0: the gait term alone (the only ablation with a positive definite S_aa);
 * the parameters added to the state (mu = [1; s; p; a]);
-* the post-decision Q-function (mu = [1; p + a], no action cost): the project's default.
+* the post-decision Q-function (mu = [1; p + a], no action cost, the trust region): the
+  project's default (`learn.config.DEFAULT_OPI`).
 
 For each: the smallest eigenvalue of S_aa and its direction, the same for the first policy
 evaluation solved without the SDP constraint (does the fit itself want a Q concave in a?), the
@@ -33,7 +34,7 @@ from numpy.typing import NDArray
 
 from elsa_hitl.device import TUNED_PARAMETERS
 from elsa_hitl.evaluation.one_step import score_default_participant
-from elsa_hitl.learn.config import OPIConfig
+from elsa_hitl.learn.config import DEFAULT_OPI, OPIConfig
 from elsa_hitl.learn.opi import OPIModel, cost_model, gram, mu_layout, theta_to_matrix, train
 from elsa_hitl.learn.opi.improvement import all_greedy, state_boxes
 from elsa_hitl.learn.transitions import TransitionSet
@@ -56,7 +57,11 @@ VARIANTS: tuple[Variant, ...] = (
     Variant("parameters in the state", {"state": "features+parameters"}),
     Variant(
         "post-decision Q (the default)",
-        {"state": "post_decision", "R_a_per_dim_scale": (0.0, 0.0, 0.0)},
+        {
+            "state": DEFAULT_OPI.state,
+            "R_a_per_dim_scale": DEFAULT_OPI.R_a_per_dim_scale,
+            "step_limit": DEFAULT_OPI.step_limit,
+        },
     ),
 )
 """The mechanism experiments, in the order the chapter reads them."""

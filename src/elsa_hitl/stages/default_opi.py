@@ -17,7 +17,7 @@ cohort stage's table for the chapter.
 from __future__ import annotations
 
 from pathlib import Path
-from typing import NamedTuple
+from typing import Any, NamedTuple
 
 import numpy as np
 import pandas as pd
@@ -54,44 +54,12 @@ class DefaultOPIRun(NamedTuple):
     lab's recording or without the cohort table."""
 
 
-def run_default_opi(
-    gamma: float,
-    n_iterations: int,
-    tol: float,
-    lambda_h: float,
-    alpha: float,
-    feature_weights: str,
-    R_a_per_dim_scale: str,
-    sdp_eps: float,
-    lambda_reg: float,
-    cost_shift_margin: float,
-    use_bias: bool,
-    reward_on: str,
-    state_scaling: str,
-    state: str,
-    step_limit: float,
-    root: Path | None = None,
-) -> DefaultOPIRun:
-    """Stage `default_opi` (module docstring); the arguments are the `default_opi` section,
-    the fields of the train section (`learn.config.config_from_params`)."""
+def run_default_opi(root: Path | None = None, **section: Any) -> DefaultOPIRun:
+    """Stage `default_opi` (module docstring); `section` is the `default_opi` section of
+    params.yaml, the fields of the train section (`learn.config.config_from_params`, which
+    requires every one of them)."""
     base = data_root(root)
-    config = config_from_params(
-        gamma=gamma,
-        n_iterations=n_iterations,
-        tol=tol,
-        lambda_h=lambda_h,
-        alpha=alpha,
-        feature_weights=feature_weights,
-        R_a_per_dim_scale=R_a_per_dim_scale,
-        sdp_eps=sdp_eps,
-        lambda_reg=lambda_reg,
-        cost_shift_margin=cost_shift_margin,
-        use_bias=use_bias,
-        reward_on=reward_on,
-        state_scaling=state_scaling,
-        state=state,
-        step_limit=step_limit,
-    )
+    config = config_from_params(**section)
     data = load_transition_set(base / "transitions")
     model = train(data, config)
     model.save(base / "models" / "default_opi")

@@ -1,6 +1,7 @@
 """Notebook conventions, and the acquire notebook run on an imported (non-virtual) folder."""
 
 import ast
+import warnings
 import json
 import os
 import shutil
@@ -70,7 +71,9 @@ def test_parameters_cell_mirrors_params_yaml(path):
 def test_notebooks_define_no_functions_and_have_no_outputs(path):
     for cell in code_cells(path):
         src = "".join(line for line in cell["source"] if not line.lstrip().startswith("%"))
-        tree = ast.parse(src)
+        with warnings.catch_warnings():
+            warnings.simplefilter("error")  # e.g. an invalid escape sequence in a string
+            tree = ast.parse(src)
         assert not [
             n for n in ast.walk(tree) if isinstance(n, ast.FunctionDef | ast.ClassDef | ast.Lambda)
         ]

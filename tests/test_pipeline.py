@@ -39,7 +39,9 @@ SMALL_STUDY = {
 """The closed-loop study of the DAG test: 3 participants x 1 seed x 20 blocks (the default study
 runs under `make all`; its committed metrics are not compared here)."""
 
-STUDY_METRICS = "data/metrics/closed_loop.json"
+CLOSED_LOOP_METRICS = "data/metrics/closed_loop.json"
+STUDY_METRICS = (CLOSED_LOOP_METRICS, "data/metrics/deployment.json")
+"""Metrics of the closed-loop studies: the DAG test runs a smaller study than the committed one."""
 
 SKIP = ("data/", "book/executed/", "book/_build/", ".dvc/", "dvc.lock", ".dvcignore")
 """Stage outputs and DVC state: the scratch copy starts like a fresh clone before `dvc init`."""
@@ -173,7 +175,7 @@ def test_closed_loop_study_runs_in_the_dag(project):
             assert (episodes["final_regret"] < 1e-9).all()  # p* read back from optima.csv
     curve = pd.read_csv(study / "dataset_size" / "curve.csv")
     assert sorted(curve["K"]) == [10, 15]
-    metrics = json.loads((proj / STUDY_METRICS).read_text())
+    metrics = json.loads((proj / CLOSED_LOOP_METRICS).read_text())
     assert "thesis OPI" in metrics["headline"] and metrics["oracle.final_regret_median"] == 0
     first_clause = metrics["headline"].split(";")[0]
     for page in ("13_compare.html", "../intro.html"):
@@ -293,7 +295,7 @@ def test_tracked_outputs_equal_the_committed_files(project):
     ).stdout.split()
     assert len(tracked) >= 10
     for name in tracked:
-        if name.endswith(".gitignore") or name == STUDY_METRICS:
+        if name.endswith(".gitignore") or name in STUDY_METRICS:
             continue  # the DAG test runs a smaller study than the committed one
         ours, committed = (proj / name).read_text(), (ROOT / name).read_text()
         if name.endswith("baseline.json"):

@@ -1085,6 +1085,75 @@ stages:
     outs:
     - data/diagnosis
     - book/executed/14_diagnosis.ipynb
+  clinic:
+    cmd: mkdir -p book/executed data/metrics && papermill --log-level WARNING notebooks/17_clinic.ipynb
+      book/executed/17_clinic.ipynb -p resamples ${clinic.resamples} -p seed ${clinic.seed} -p level ${clinic.level}
+      -p support_distance ${clinic.support_distance} -p angle_cutoff_hz ${extract_features.angle_cutoff_hz}
+      -p f1_cutoff_hz ${extract_features.f1_cutoff_hz} -p torque_cutoff_hz ${extract_features.torque_cutoff_hz}
+      -p filter_order ${extract_features.filter_order} -p load_threshold_nm ${extract_features.load_threshold_nm}
+      -p bridge_s ${extract_features.bridge_s} -p min_stance_s ${extract_features.min_stance_s} -p match_tol_s
+      ${extract_features.match_tol_s} -p hs_confirm_s ${extract_features.hs_confirm_s} -p min_state_trust
+      ${extract_features.min_state_trust} -p stride_rel_tol ${extract_features.stride_rel_tol} -p outlier_z
+      ${extract_features.outlier_z} -p min_cycles_for_outliers ${extract_features.min_cycles_for_outliers}
+      -p speed_far_kmh ${build_references.speed_far_kmh} -p min_cycles_per_block ${build_transitions.min_cycles_per_block}
+      -p max_nan_run_s ${acquire.max_nan_run_s} && python -m elsa_hitl.nbclean book/executed/17_clinic.ipynb
+    deps:
+    - notebooks/17_clinic.ipynb
+    - data/raw
+    - data/references
+    - data/transitions
+    - data/models/default_opi
+    - src/elsa_hitl/clinic/__init__.py
+    - src/elsa_hitl/clinic/advice.py
+    - src/elsa_hitl/clinic/audit.py
+    - src/elsa_hitl/clinic/ensemble.py
+    - src/elsa_hitl/clinic/session.py
+    - src/elsa_hitl/device.py
+    - src/elsa_hitl/figures/clinic.py
+    - src/elsa_hitl/figures/style.py
+    - src/elsa_hitl/gait/events.py
+    - src/elsa_hitl/gait/extract.py
+    - src/elsa_hitl/gait/features.py
+    - src/elsa_hitl/gait/references.py
+    - src/elsa_hitl/healthy.py
+    - src/elsa_hitl/learn/config.py
+    - src/elsa_hitl/learn/opi/__init__.py
+    - src/elsa_hitl/learn/opi/costs.py
+    - src/elsa_hitl/learn/opi/evaluation.py
+    - src/elsa_hitl/learn/opi/improvement.py
+    - src/elsa_hitl/learn/opi/loop.py
+    - src/elsa_hitl/learn/opi/model.py
+    - src/elsa_hitl/learn/opi/quadratic.py
+    - src/elsa_hitl/learn/opi/scaling.py
+    - src/elsa_hitl/learn/reward.py
+    - src/elsa_hitl/learn/transitions.py
+    - src/elsa_hitl/learn/validate/__init__.py
+    - src/elsa_hitl/learn/validate/actions.py
+    - src/elsa_hitl/learn/validate/bellman.py
+    - src/elsa_hitl/learn/validate/crossval.py
+    - src/elsa_hitl/learn/validate/failure.py
+    - src/elsa_hitl/learn/validate/improvement.py
+    - src/elsa_hitl/learn/validate/sensitivity.py
+    - src/elsa_hitl/learn/validate/settings.py
+    - src/elsa_hitl/nbclean.py
+    - src/elsa_hitl/paths.py
+    - src/elsa_hitl/rawdata/__init__.py
+    - src/elsa_hitl/rawdata/contract.py
+    - src/elsa_hitl/rawdata/csvfiles.py
+    - src/elsa_hitl/rawdata/read.py
+    - src/elsa_hitl/rawdata/validate.py
+    - src/elsa_hitl/rawdata/write.py
+    - src/elsa_hitl/resources/ankle_torque_quesada2016_falisse.csv
+    - src/elsa_hitl/resources/healthy_ankle_moreira2021_P1_1kmh.csv
+    - src/elsa_hitl/resources/references_moreira2021_P1.csv
+    - src/elsa_hitl/stages/clinic.py
+    - src/elsa_hitl/stages/common.py
+    outs:
+    - data/clinic
+    - book/executed/17_clinic.ipynb
+    metrics:
+    - data/metrics/clinic.json:
+        cache: false
   book:
     cmd: jupyter-book build book --warningiserror --keep-going --quiet
     deps:
@@ -1122,5 +1191,6 @@ stages:
     - book/executed/14_diagnosis.ipynb
     - book/executed/15_default_opi.ipynb
     - book/executed/16_deployment.ipynb
+    - book/executed/17_clinic.ipynb
     outs:
     - book/_build/html

@@ -134,3 +134,9 @@ closed_loop:                # the closed-loop study on the virtual cohort (stage
   scheduler: ""             # Dask scheduler address; "" uses DASK_SCHEDULER_ADDRESS, else a LocalCluster
   workers: 2                # LocalCluster worker processes (0: in-process, no Dask)
   chunk: 30                 # (participant, seed) episodes per Dask task, walked in one batch
+
+clinic:                     # elsa-hitl recommend / card: the deployed model's (default_opi) bootstrap ensemble
+  resamples: 100            # block-bootstrap refits of the default OPI (about 0.2 s each)
+  seed: 20240601
+  level: 0.9                # coverage of the interval of each recommended parameter
+  support_distance: 2.0     # warn when the next parameters lie farther than this (data spacings) from every walked block

@@ -5,7 +5,8 @@ Prints, side by side in one run:
    exact Gram form: both times, their ratio (target >= 500x) and the relative difference of
    the two S (target < 1e-6);
 2. the full training time of the thesis-faithful baseline and of the default configuration
-   (learn.config.DEFAULT_OPI, the post-decision Q; target < 2 s each), side by side;
+   (learn.config.DEFAULT_OPI, the post-decision Q; target < 2 s each), side by side, and the
+   baseline's loop on two BLAS threads against train's one (ratio, and whether S is equal);
 3. 100x the default data (blocks replicated with jitter, about 5,300 blocks): training time
    and peak memory (target < 60 s, < 2 GB).
 Usage: python benchmarks/bench_opi.py [--skip-materialised]
@@ -20,6 +21,7 @@ import tracemalloc
 
 import cvxpy as cp
 import numpy as np
+from threadpoolctl import threadpool_limits
 
 from elsa_hitl.learn.config import DEFAULT_OPI, OPIConfig
 from elsa_hitl.learn.opi import (
@@ -32,6 +34,8 @@ from elsa_hitl.learn.opi import (
     solve_evaluation,
     train,
 )
+from elsa_hitl.learn.opi.evaluation import fresh_evaluation_problems
+from elsa_hitl.learn.opi.loop import policy_iteration
 from elsa_hitl.learn.transitions import TransitionSet, load_transition_set
 from elsa_hitl.paths import data_dir
 
@@ -123,6 +127,18 @@ def main() -> None:
     n_it, rule = len(model.history.delta), model.history.stop_rule
     t_train = time.perf_counter() - t0
     print(f"baseline training: {t_train:.2f} s for {n_it} iterations (target < 2 s), stop: {rule}")
+    # the same loop with BLAS on two threads (train pins it to one; the matrices are small)
+    norm = fit_normalisers(data, config)
+    fresh_evaluation_problems()
+    t0 = time.perf_counter()
+    with threadpool_limits(limits=2, user_api="blas"):
+        threaded = policy_iteration(data, norm, cost_model(data, norm, config), config)
+    t_threaded = time.perf_counter() - t0
+    same = np.array_equal(threaded.S[threaded.best], model.S)
+    print(
+        f"the same loop on two BLAS threads: {t_threaded:.2f} s; ratio threaded / one thread "
+        f"{t_threaded / t_train:.1f}x; S identical bit for bit: {same}"
+    )
     t0 = time.perf_counter()
     default = train(data, DEFAULT_OPI)
     t_default = time.perf_counter() - t0

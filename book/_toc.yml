@@ -57,6 +57,9 @@ parts:
       - file: executed/14_diagnosis
       - file: executed/15_default_opi
       - file: executed/16_deployment
+  - caption: "For the clinic"
+    chapters:
+      - file: executed/17_clinic
   - caption: Reproduction
     chapters:
       - file: executed/09_report

@@ -76,6 +76,16 @@ def default_transitions(default_extracted):
     return build_transition_set(cycle_states(cycles, refs), blocks)
 
 
+@pytest.fixture(scope="session")
+def mini_project(tmp_path_factory):
+    """A scratch project run through acquire ... clinic by the stage functions
+    (tests/stages/mini.py): (root, {stage: result, "untouched": {stage: bool}})."""
+    from tests.stages.mini import build
+
+    root = tmp_path_factory.mktemp("project")
+    return root, build(root)
+
+
 def load_script(name: str):
     """Import scripts/<name>.py as a module (scripts/ is not a package)."""
     import importlib.util

@@ -72,3 +72,15 @@ def test_default_opi_section_mirrors_the_default_configuration():
         if getattr(DEFAULT_OPI, f.name) != getattr(THESIS_OPI, f.name)
     }
     assert diff == {"state", "R_a_per_dim_scale", "step_limit"}
+
+
+def test_clinic_section_mirrors_the_advice_settings():
+    """The command's defaults (used outside a project) equal the project's params."""
+    from elsa_hitl.clinic import AdviceSettings
+
+    c = PARAMS["clinic"]
+    assert AdviceSettings() == AdviceSettings(
+        level=c["level"],
+        support_distance=c["support_distance"],
+        min_valid_cycles=PARAMS["build_transitions"]["min_cycles_per_block"],
+    )

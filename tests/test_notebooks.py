@@ -1,11 +1,11 @@
 """Notebook conventions, and the acquire notebook run on an imported (non-virtual) folder."""
 
 import ast
-import warnings
 import json
 import os
 import shutil
 import sys
+import warnings
 
 import pytest
 import yaml
@@ -30,6 +30,13 @@ STAGE_OF = {
     "14_diagnosis": "validate.floor_factor",
     "15_default_opi": "default_opi",
     "16_deployment": "closed_loop",
+    "17_clinic": (
+        "clinic",
+        "extract_features",
+        "build_references.speed_far_kmh",
+        "build_transitions.min_cycles_per_block",
+        "acquire.max_nan_run_s",
+    ),
 }
 """The params.yaml section(s) each notebook's parameters cell mirrors ("section.key": one key)."""
 

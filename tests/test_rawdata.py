@@ -432,3 +432,23 @@ def test_constant_angle_reported_as_dead_channel(folder):
 def test_flat_torque_channel_is_imported(folder):
     edit_block(folder, 1, lambda t: t.assign(ankle_torque_nm="0"))
     assert (read_raw(folder).telemetry[1]["ankle_torque_nm"] == 0).all()  # extract rejects it
+
+
+def test_reading_only_some_blocks_gives_those_blocks_of_the_full_read(tmp_path):
+    """read_raw(only_blocks=...) holds exactly those blocks' rows and telemetry; "last" is
+    the last row of blocks.csv; an unknown block is named."""
+    raw, _ = acquire_virtual(
+        virtual_config(participant_id="P5", n_blocks=5, cycles_per_block=8, rated_cycles=3),
+        tmp_path,
+        progress=False,
+    )
+    full = read_raw(raw.folder)
+    part = read_raw(raw.folder, only_blocks=[1, 3])
+    assert part.blocks["block"].tolist() == [1, 3]
+    for k, b in enumerate([1, 3]):
+        pd.testing.assert_frame_equal(part.telemetry[k], full.telemetry[b])
+        assert part.sample_rate_hz[k] == full.sample_rate_hz[b]
+    last = read_raw(raw.folder, only_blocks="last")
+    assert last.blocks["block"].tolist() == [4] and len(last.telemetry) == 1
+    with pytest.raises(RawDataError, match=r"blocks\.csv: no block 7"):
+        read_raw(raw.folder, only_blocks=[7])

@@ -2,138 +2,28 @@
 
 from __future__ import annotations
 
-import dataclasses
-import hashlib
 import json
 import shutil
-from pathlib import Path
 
 import numpy as np
 import pandas as pd
 import pytest
-import yaml
 
 from elsa_hitl.gait.extract import ExtractSettings, block_summary, extract_participant
 from elsa_hitl.learn.opi import OPIModel
-from elsa_hitl.learn.validate import ValidationSettings
 from elsa_hitl.paths import project_root
 from elsa_hitl.rawdata import RawDataError, read_raw
 from elsa_hitl.stages.acquire import run_acquire
-from elsa_hitl.stages.build_references import run_build_references
 from elsa_hitl.stages.build_transitions import run_build_transitions
 from elsa_hitl.stages.common import round_metric
-from elsa_hitl.stages.default_opi import run_default_opi
-from elsa_hitl.stages.extract_features import run_extract_features
-from elsa_hitl.stages.train import run_train
-from elsa_hitl.stages.validate import load_validation, run_validate
-from tests.conftest import ROOT
-
-FAILURE = {  # the failure checks of the validate stage at their defaults, a 2-member ensemble
-    f.name: f.default
-    for f in dataclasses.fields(ValidationSettings)
-    if f.name not in ("cv_folds", "sensitivity_rel", "saturation_tol", "seed")
-} | {"bootstrap_resamples": 2}
-
-ACQUIRE = dict(
-    source="virtual",
-    participant_id="VP09",
-    seed=7,
-    n_blocks=8,
-    cycles_per_block=20,
-    rated_cycles=8,
-    mass_kg=75.0,
-    speed_kmh=1.0,
-    side="right",
-    sample_rate_hz=500.0,
-    corruption_scale=1.0,
-    max_nan_run_s=0.5,
-)
-EXTRACT = dict(
-    angle_cutoff_hz=12.0,
-    f1_cutoff_hz=20.0,
-    torque_cutoff_hz=20.0,
-    filter_order=4,
-    load_threshold_nm=2.0,
-    bridge_s=0.35,
-    min_stance_s=0.3,
-    match_tol_s=0.04,
-    hs_confirm_s=0.15,
-    min_state_trust=0.5,
-    stride_rel_tol=0.3,
-    outlier_z=3.5,
-    min_cycles_for_outliers=8,
-)
-TRAIN = dict(
-    gamma=0.9,
-    n_iterations=5,
-    tol=1e-4,
-    lambda_h=0.5,
-    alpha=0.5,
-    feature_weights="uniform",
-    R_a_per_dim_scale="1,1,1",
-    sdp_eps=1e-6,
-    lambda_reg=0.0,
-    cost_shift_margin=1e-3,
-    use_bias=True,
-    reward_on="next",
-    state_scaling="max_abs",
-    state="features",
-    step_limit=0.0,
-    small_dataset_transitions=4,
-)
-DEFAULT = {  # the default_opi section with fewer iterations
-    **{k: v for k, v in TRAIN.items() if k != "small_dataset_transitions"},
-    "R_a_per_dim_scale": "0,0,0",
-    "state": "post_decision",
-    "step_limit": 0.5,
-}
-
-
-def files_under(folder):
-    return {p.relative_to(folder) for p in folder.rglob("*") if p.is_file()}
-
-
-def declared_outputs(stage):
-    """The outs, metrics and plots that dvc.yaml declares for a stage."""
-    body = yaml.safe_load((ROOT / "dvc.yaml").read_text())["stages"][stage]
-    entries = body.get("outs", []) + body.get("metrics", []) + body.get("plots", [])
-    return [Path(e if isinstance(e, str) else next(iter(e))) for e in entries]
-
-
-def snapshot(root, outputs):
-    """Content hash of every file of the project outside the given outputs."""
-    out = {}
-    for path in sorted(root.rglob("*")):
-        rel = path.relative_to(root)
-        if path.is_file() and not any(rel.is_relative_to(o) for o in outputs):
-            out[rel] = hashlib.md5(path.read_bytes()).hexdigest()
-    return out
+from elsa_hitl.stages.validate import load_validation
+from tests.stages.mini import ACQUIRE, files_under
 
 
 @pytest.fixture(scope="module")
-def project(tmp_path_factory):
-    """A scratch project run through acquire ... validate by the stage functions alone; for
-    each stage, a snapshot of everything outside its declared outputs before and after."""
-    root = tmp_path_factory.mktemp("project")
-    (root / "dvc.yaml").write_text("stages: {}\n")
-    (root / "data").mkdir()
-    runs = {
-        "acquire": lambda: run_acquire(**ACQUIRE, root=root, progress=False),
-        "extract_features": lambda: run_extract_features(**EXTRACT, root=root, progress=False),
-        "build_references": lambda: run_build_references("bundled", "1", 0.25, root=root),
-        "build_transitions": lambda: run_build_transitions(5, 3.0, root=root),
-        "train": lambda: run_train(**TRAIN, root=root),
-        "validate": lambda: run_validate(2, 0.02, 1e-6, 3, **FAILURE, root=root),
-        "default_opi": lambda: run_default_opi(**DEFAULT, root=root),
-    }
-    outputs, untouched = {}, {}
-    for stage, run in runs.items():
-        declared = declared_outputs(stage)
-        before = snapshot(root, declared)
-        outputs[stage] = run()
-        untouched[stage] = snapshot(root, declared) == before
-    outputs["untouched"] = untouched
-    return root, outputs
+def project(mini_project):
+    """The scratch project of tests/stages/mini.py (built once per test session)."""
+    return mini_project
 
 
 def test_stages_write_and_delete_only_their_declared_outputs(project):
@@ -141,7 +31,7 @@ def test_stages_write_and_delete_only_their_declared_outputs(project):
     assert out["untouched"] == {stage: True for stage in out["untouched"]}
     folders = {p.name for p in (root / "data").iterdir()}
     assert folders == {"raw", "features", "references", "transitions", "models", "metrics",
-                       "validation"}  # fmt: skip
+                       "validation", "clinic"}  # fmt: skip
 
 
 def test_extract_stage_equals_the_library_on_the_written_raw_data(project):
@@ -268,3 +158,22 @@ def test_acquire_refuses_an_unsafe_participant_id_before_writing(tmp_path, bad):
         run_acquire(**(ACQUIRE | {"participant_id": bad}), root=root, progress=False)
     assert (tmp_path / "victim" / "keep.txt").read_text() == "x"
     assert (root / "data" / "raw" / "VP01").is_dir()  # nothing deleted either
+
+
+def test_clinic_stage_saves_the_ensemble_of_the_deployed_model_and_the_worked_example(project):
+    from elsa_hitl.clinic import Ensemble, model_hash
+
+    root, out = project
+    run = out["clinic"]
+    saved = Ensemble.load(root / "data/clinic")
+    assert len(saved.members) == 5
+    assert saved.model_hash == model_hash(root / "data/models/default_opi")
+    np.testing.assert_array_equal(saved.members[2].S, run.ensemble.members[2].S)
+    worked = json.loads((root / "data/metrics/clinic.json").read_text())
+    assert list(worked) == ["VP09"]
+    advice = run.advice[0]
+    assert worked["VP09"]["block"] == advice.block
+    assert worked["VP09"]["parameters"]["tau_lim"]["next"] == round_metric(
+        float(advice.next_parameters[2])
+    )
+    assert run.data_intervals.shape == (len(run.data.states), 2, 3)

@@ -4,7 +4,9 @@
 from __future__ import annotations
 
 import json
+from collections.abc import Collection
 from pathlib import Path
+from typing import Literal
 
 import pandas as pd
 from pydantic import ValidationError
@@ -92,9 +94,18 @@ def _typed_telemetry(table: pd.DataFrame) -> pd.DataFrame:
 
 
 def read_raw(
-    folder: Path, max_nan_run_s: float = 0.5, bounds: ParameterBounds = TABLE_5_2
+    folder: Path,
+    max_nan_run_s: float = 0.5,
+    bounds: ParameterBounds = TABLE_5_2,
+    only_blocks: Collection[int] | Literal["last"] | None = None,
 ) -> RawSession:
-    """Read and validate a participant folder; raises RawDataError listing every problem."""
+    """Read and validate a participant folder; raises RawDataError listing every problem.
+
+    `only_blocks` (block numbers, or "last": the last row of blocks.csv) reads and validates
+    the telemetry of those blocks only, and the session then holds only their rows of
+    blocks.csv (participant.json, blocks.csv and
+    the presence of every listed telemetry file are still checked in full): what a
+    recommendation from one block needs, without parsing the whole session."""
     folder = Path(folder)
     if not folder.is_dir():
         raise RawDataError(folder, [f"{folder}: not a folder"])
@@ -109,6 +120,14 @@ def read_raw(
     problems = _block_files(folder, blocks, block_lines)
     if problems:
         raise RawDataError(folder, problems)
+    if only_blocks is not None:
+        numbers = pd.to_numeric(blocks["block"]).astype(int)
+        if only_blocks == "last":
+            only_blocks = [int(numbers.iloc[-1])]
+        unknown = sorted(set(only_blocks) - set(numbers))
+        if unknown:
+            raise RawDataError(folder, [f"blocks.csv: no block {b}" for b in unknown])
+        blocks = blocks[numbers.isin(list(only_blocks)).to_numpy()].reset_index(drop=True)
     telemetry, rates, nan_runs = [], [], []
     for b in pd.to_numeric(blocks["block"]).astype(int):
         fname = block_file_name(b)

@@ -66,3 +66,60 @@ def test_a_fit_does_not_depend_on_what_the_process_trained_before():
     first = train(data, cfg).S
     train(other, cfg.replace(gamma=0.8))
     np.testing.assert_array_equal(train(data, cfg).S, first)
+
+
+def test_training_runs_blas_on_one_thread_and_restores_the_callers_limits():
+    """train pins BLAS to one thread (the loop's matrices are small) and gives back the
+    caller's setting; the fit equals the loop's run under a two-thread BLAS."""
+    from threadpoolctl import threadpool_info, threadpool_limits
+
+    from elsa_hitl.learn.opi import fit_normalisers
+    from elsa_hitl.learn.opi.evaluation import fresh_evaluation_problems
+    from elsa_hitl.learn.opi.loop import policy_iteration
+
+    seen: list[int] = []
+    data = random_set(np.random.default_rng(23), n_blocks=8)
+    cfg = OPIConfig(n_iterations=6)
+
+    import elsa_hitl.learn.opi.model as model_module
+
+    real = model_module.policy_iteration
+
+    def spy(*args):
+        seen.extend(i["num_threads"] for i in threadpool_info() if i["user_api"] == "blas")
+        return real(*args)
+
+    model_module.policy_iteration = spy
+    try:
+        with threadpool_limits(limits=2, user_api="blas"):  # the caller's setting
+            before = [i["num_threads"] for i in threadpool_info()]
+            fit = train(data, cfg)
+            after = [i["num_threads"] for i in threadpool_info()]
+    finally:
+        model_module.policy_iteration = real
+    assert seen and set(seen) == {1}
+    assert after == before
+    norm = fit_normalisers(data, cfg)
+    fresh_evaluation_problems()  # as train does: no warm start from the fit above
+    with threadpool_limits(limits=2, user_api="blas"):
+        threaded = policy_iteration(data, norm, cost_model(data, norm, cfg), cfg)
+    np.testing.assert_allclose(threaded.S[threaded.best], fit.S, rtol=1e-12, atol=1e-14)
+
+
+@pytest.mark.parametrize(
+    ("state", "params", "message"),
+    [
+        ([np.nan, 0, 0, 0, 0, 0], [0.2, 7.0, 30.0], "expected 6 finite numbers"),
+        ([0.0] * 5, [0.2, 7.0, 30.0], "expected 6 finite numbers"),
+        ([0.0] * 6, [0.2, 7.0], "expected 3 finite numbers"),
+        ([0.0] * 6, [0.2, np.inf, 30.0], "expected 3 finite numbers"),
+        ([0.0] * 6, [0.7, 7.0, 61.0], "d_plant = 0.7 outside .0, 0.5.; tau_lim = 61 outside"),
+    ],
+)
+def test_recommend_refuses_a_bad_state_or_inadmissible_parameters(state, params, message):
+    """Never NaN out of NaN in, never a broadcast error: a clear message instead."""
+    model = train(random_set(np.random.default_rng(4), n_blocks=8), OPIConfig(n_iterations=3))
+    with pytest.raises(ValueError, match=message):
+        model.recommend(np.array(state, float), np.array(params, float))
+    a = model.recommend(np.zeros(6), np.array([0.5, 11.0, 60.0]))  # on the upper bounds
+    assert np.all(np.isfinite(a)) and np.all(a <= 0)

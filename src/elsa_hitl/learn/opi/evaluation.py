@@ -26,9 +26,8 @@ from __future__ import annotations
 import functools
 import warnings
 from dataclasses import dataclass
-from typing import Any
+from typing import TYPE_CHECKING, Any
 
-import cvxpy as cp
 import numpy as np
 from numpy.typing import NDArray
 
@@ -44,6 +43,9 @@ from elsa_hitl.learn.opi.quadratic import (
 )
 from elsa_hitl.learn.opi.scaling import Normalisers, block_mu
 from elsa_hitl.learn.transitions import TransitionSet
+
+if TYPE_CHECKING:  # cvxpy is imported where an SDP is built or solved: a process that only
+    import cvxpy as cp  # recommends from a saved model (elsa-hitl recommend) starts 0.8 s sooner
 
 FloatArray = NDArray[np.float64]
 
@@ -230,6 +232,8 @@ def fresh_evaluation_problems() -> None:
 
 @functools.lru_cache(maxsize=16)
 def _evaluation_problem(n: int, actions: tuple[int, int], sdp_eps: float) -> _EvaluationProblem:
+    import cvxpy as cp
+
     p = n * (n + 1) // 2
     theta = cp.Variable(p)
     root = cp.Parameter((p, p))
@@ -264,6 +268,8 @@ def solve_evaluation(
     that succeeded, suffixed " (inaccurate)" when it reached only its reduced accuracy
     (cvxpy's OPTIMAL_INACCURATE, accepted); raises SolverError when all fail.
     """
+    import cvxpy as cp
+
     n = config.n_mu
     scale = 1.0 / max(n_pairs, 1)
     P = (G + config.lambda_reg * np.diag(svec_weights(n))) * scale

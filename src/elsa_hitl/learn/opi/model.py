@@ -15,7 +15,9 @@ from typing import Any
 
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
+from threadpoolctl import threadpool_limits
 
+from elsa_hitl.device import TUNED_PARAMETERS
 from elsa_hitl.gait.features import FEATURES
 from elsa_hitl.learn.config import OPIConfig
 from elsa_hitl.learn.opi.costs import CostModel, cost_model, mean_pair_cost
@@ -62,11 +64,33 @@ class OPIModel:
         return np.asarray(a_t * self.normalisers.action_scale, dtype=float)
 
     def recommend(self, state: ArrayLike, current_parameters: ArrayLike) -> FloatArray:
-        """Bounded physical update (3,) for one state s = f - f_ref (6,) at parameters p (3,)."""
-        a = self.policy(
-            np.asarray(state, float)[None, :], np.asarray(current_parameters, float)[None, :]
-        )[0]
-        lo, hi = self.config.bounds.action_box(current_parameters)
+        """Bounded physical update (3,) for one state s = f - f_ref (6,) at parameters p (3,).
+
+        Raises ValueError for a state that is not 6 finite numbers, or parameters that are not
+        3 finite numbers inside the admissible box (Table 5.2): a recommendation is never NaN
+        and never leaves the box."""
+        s = np.asarray(state, dtype=float)
+        p = np.asarray(current_parameters, dtype=float)
+        n_s, names = self.config.n_features, ", ".join(FEATURES)
+        if s.shape != (n_s,) or not np.isfinite(s).all():
+            raise ValueError(
+                f"state: expected {n_s} finite numbers s = f - f_ref ({names}), got {s.tolist()}"
+            )
+        bounds = self.config.bounds
+        if p.shape != (3,) or not np.isfinite(p).all():
+            raise ValueError(
+                "current parameters: expected 3 finite numbers (d_plant, theta_trig, tau_lim), "
+                f"got {p.tolist()}"
+            )
+        bad = [
+            f"{name} = {v:g} outside [{lo:g}, {hi:g}]"
+            for name, v, lo, hi in zip(TUNED_PARAMETERS, p, bounds.lower, bounds.upper, strict=True)
+            if not lo <= v <= hi
+        ]
+        if bad:
+            raise ValueError("current parameters inadmissible (Table 5.2): " + "; ".join(bad))
+        a = self.policy(s[None, :], p[None, :])[0]
+        lo, hi = bounds.action_box(p)
         return np.asarray(np.clip(a, lo, hi), dtype=float)
 
     def to_dict(self) -> dict[str, Any]:
@@ -130,11 +154,19 @@ def train(
 ) -> OPIModel:
     """Offline Policy Iteration (Section 6.4). Normalisers and costs default to ones fitted
     on `data` (cross-validation passes the training folds' own). The result does not depend
-    on what the process trained before (`evaluation.fresh_evaluation_problems`)."""
+    on what the process trained before (`evaluation.fresh_evaluation_problems`).
+
+    BLAS runs on one thread while it trains: every matrix of the loop is small (the Gram
+    matrix is at most 55 x 55, the greedy step works on (27, n_states, 3) stacks), so threads
+    only add synchronisation (the ablation campaign ran about 3x slower with two threads on
+    the two cores of the development machine; benchmarks/bench_ablation.py). The caller's
+    thread limits are restored on return; the fit is the one a threaded BLAS gives (bit for
+    bit on the default data here; tests/learn/opi/test_model.py checks it to 1e-12)."""
     fresh_evaluation_problems()
     norm = normalisers or fit_normalisers(data, config)
     cm = costs or cost_model(data, norm, config)
-    history = policy_iteration(data, norm, cm, config)
+    with threadpool_limits(limits=1, user_api="blas"):
+        history = policy_iteration(data, norm, cm, config)
     return OPIModel(
         S=history.S[history.best],
         normalisers=norm,

@@ -1,0 +1,267 @@
+"""The next-session recommendation: the model's bounded update with an interval, the predicted
+change of the gait, and the warnings a prosthetist needs before trusting it.
+
+`advise` takes a `SessionBlock` (the block just walked), the deployed `OPIModel`, its
+bootstrap `Ensemble` and its training `Coverage` (ensemble.py). The recommendation is the
+model's greedy update at the block's mean state and parameters (Eq. 5.15, inside the Table
+5.2 box of Eq. 5.4 and the model's trust region), the interval the `level` quantiles of the
+ensemble members' next parameters p + a_b. Warnings, each with its threshold:
+
+* `coverage`: the state lies outside the convex hull of the training states (the Q-function
+  extrapolates; the Mahalanobis distance is reported beside it);
+* `support`: the recommended next parameters lie farther than `support_distance` data
+  spacings from every block the data walked (`Coverage.support_distance`);
+* `few_cycles`: the block has fewer than `min_valid_cycles` valid cycles (its state is noisy;
+  the pipeline leaves such a block out of the transitions);
+* `unrated`: the block has no comfort or assistance rating;
+* `references`: the reference lookup warned (e.g. a far reference speed);
+* `interval`: the ensemble was fitted for another model (no interval is given).
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+from typing import Any
+
+import numpy as np
+from numpy.typing import NDArray
+
+from elsa_hitl.clinic.ensemble import Coverage, Ensemble
+from elsa_hitl.clinic.session import SessionBlock
+from elsa_hitl.device import PARAMETER_UNITS, TUNED_PARAMETERS
+from elsa_hitl.gait.features import FEATURES
+from elsa_hitl.learn.opi import OPIModel
+
+FloatArray = NDArray[np.float64]
+
+WARNING_CODES = ("coverage", "support", "few_cycles", "unrated", "references", "interval")
+"""The warnings of the module docstring, in its order."""
+
+
+_NUMBER = {"type": "number"}
+_PARAMETER = {
+    "type": "object",
+    "required": ["unit", "current", "update", "next"],
+    "properties": {
+        "unit": {"type": "string"},
+        "current": _NUMBER,
+        "update": _NUMBER,
+        "next": _NUMBER,
+        "interval": {"type": "array", "items": _NUMBER, "minItems": 2, "maxItems": 2},
+    },
+    "additionalProperties": False,
+}
+_SIX = {
+    "type": "object",
+    "required": list(FEATURES),
+    "properties": {f: _NUMBER for f in FEATURES},
+    "additionalProperties": False,
+}
+RECORD_SCHEMA: dict[str, Any] = {
+    "$schema": "https://json-schema.org/draft/2020-12/schema",
+    "title": "elsa-hitl recommendation (Advice.record)",
+    "type": "object",
+    "required": [
+        "participant",
+        "block",
+        "parameters",
+        "interval_level",
+        "state",
+        "predicted_feature_change",
+        "coverage",
+        "warnings",
+    ],
+    "properties": {
+        "participant": {"type": "string"},
+        "block": {"type": "integer", "minimum": 0},
+        "parameters": {
+            "type": "object",
+            "required": list(TUNED_PARAMETERS),
+            "properties": {name: _PARAMETER for name in TUNED_PARAMETERS},
+            "additionalProperties": False,
+        },
+        "interval_level": {"type": ["number", "null"], "exclusiveMinimum": 0, "maximum": 1},
+        "state": _SIX,
+        "predicted_feature_change": _SIX,
+        "coverage": {
+            "type": "object",
+            "required": ["mahalanobis", "inside_hull", "support_distance"],
+            "properties": {
+                "mahalanobis": {"type": "number", "minimum": 0},
+                "inside_hull": {"type": "boolean"},
+                "support_distance": {"type": "number", "minimum": 0},
+            },
+        },
+        "warnings": {
+            "type": "array",
+            "items": {
+                "type": "object",
+                "required": ["code", "message"],
+                "properties": {
+                    "code": {"enum": list(WARNING_CODES)},
+                    "message": {"type": "string"},
+                },
+            },
+        },
+    },
+}
+"""JSON Schema of `Advice.record()` (the `recommend --json` output adds `identity` and `log`)."""
+
+
+@dataclass(frozen=True)
+class AdviceSettings:
+    """Thresholds of the warnings and the interval's level."""
+
+    level: float = 0.9
+    """Coverage probability of the interval (quantiles (1 - level)/2 and (1 + level)/2)."""
+    support_distance: float = 2.0
+    """Warn when the next parameters lie farther than this many data spacings from every
+    walked block."""
+    min_valid_cycles: int = 5
+    """Warn below this many valid cycles in the block (params.yaml
+    build_transitions.min_cycles_per_block)."""
+
+
+@dataclass(frozen=True)
+class Advice:
+    """A recommendation for the next block, in physical units."""
+
+    participant: str
+    block: int
+    current: FloatArray
+    """The parameters the block walked, (3,)."""
+    update: FloatArray
+    """The recommended update a, (3,)."""
+    interval: FloatArray | None
+    """level-interval of the next parameters p + a over the ensemble, (2, 3) [low; high];
+    None when no ensemble matches the model."""
+    predicted_change: FloatArray
+    """Predicted change of each block-mean feature f1..f6 after the update, (6,)."""
+    state: FloatArray
+    """s = f - f_ref of the block, (6,)."""
+    mahalanobis: float
+    inside_hull: bool
+    support_distance: float
+    warnings: dict[str, str] = field(default_factory=dict)
+    """{code: message}, codes of the module docstring."""
+    level: float = 0.9
+
+    @property
+    def next_parameters(self) -> FloatArray:
+        """p + a, (3,)."""
+        return np.asarray(self.current + self.update, dtype=float)
+
+    def record(self) -> dict[str, Any]:
+        """Plain data (the JSON of `elsa-hitl recommend --json`; schema in tests)."""
+        nxt = self.next_parameters
+        params = {}
+        for i, name in enumerate(TUNED_PARAMETERS):
+            entry: dict[str, Any] = {
+                "unit": PARAMETER_UNITS[name],
+                "current": float(self.current[i]),
+                "update": float(self.update[i]),
+                "next": float(nxt[i]),
+            }
+            if self.interval is not None:
+                entry["interval"] = [float(self.interval[0, i]), float(self.interval[1, i])]
+            params[name] = entry
+        return {
+            "participant": self.participant,
+            "block": self.block,
+            "parameters": params,
+            "interval_level": self.level if self.interval is not None else None,
+            "state": dict(zip(FEATURES, map(float, self.state), strict=True)),
+            "predicted_feature_change": dict(
+                zip(FEATURES, map(float, self.predicted_change), strict=True)
+            ),
+            "coverage": {
+                "mahalanobis": self.mahalanobis,
+                "inside_hull": self.inside_hull,
+                "support_distance": self.support_distance,
+            },
+            "warnings": [{"code": k, "message": v} for k, v in self.warnings.items()],
+        }
+
+    def summary(self) -> str:
+        """A few lines for a prosthetist."""
+        lines = [f"{self.participant}, after block {self.block}: next block"]
+        nxt = self.next_parameters
+        for i, name in enumerate(TUNED_PARAMETERS):
+            unit = PARAMETER_UNITS[name]
+            text = f"  {name:<10} {nxt[i]:8.3g} {unit:<12} (now {self.current[i]:.3g}"
+            text += f", change {self.update[i]:+.3g})"
+            if self.interval is not None:
+                lo, hi = self.interval[:, i]
+                text += f"  {self.level:.0%} interval {lo:.3g} .. {hi:.3g}"
+            lines.append(text)
+        change = ", ".join(
+            f"{f} {d:+.3g}" for f, d in zip(FEATURES, self.predicted_change, strict=True)
+        )
+        lines.append(f"  predicted feature change: {change}")
+        if self.warnings:
+            lines += [f"  WARNING ({k}): {v}" for k, v in self.warnings.items()]
+        else:
+            lines.append("  no warnings")
+        return "\n".join(lines)
+
+
+def advise(
+    session: SessionBlock,
+    model: OPIModel,
+    coverage: Coverage,
+    ensemble: Ensemble | None,
+    settings: AdviceSettings | None = None,
+) -> Advice:
+    """The recommendation for the block after `session` (module docstring). Raises ValueError
+    when the block has no valid cycle (no state) or its parameters are inadmissible."""
+    cfg = settings or AdviceSettings()
+    state = session.state
+    where = f"{session.folder}, block {session.block}"
+    if not np.isfinite(state).all():
+        raise ValueError(f"{where}: no valid gait cycle, so no state to recommend from")
+    update = model.recommend(state, session.parameters)
+    nxt = session.parameters + update
+    warn: dict[str, str] = {}
+    interval = None
+    if ensemble is not None:
+        members = session.parameters + ensemble.updates(state, session.parameters)
+        q = ((1 - cfg.level) / 2, (1 + cfg.level) / 2)
+        interval = np.quantile(members, q, axis=0)
+    else:
+        warn["interval"] = "no bootstrap ensemble of this model: no interval"
+    inside = coverage.inside_hull(state)
+    d_m = coverage.mahalanobis(state)
+    if not inside:
+        warn["coverage"] = (
+            f"the block's state lies outside the training states' convex hull "
+            f"(Mahalanobis distance {d_m:.1f}): the model extrapolates"
+        )
+    support = coverage.support_distance(nxt)
+    if support > cfg.support_distance:
+        warn["support"] = (
+            f"the recommended parameters lie {support:.1f} data spacings from every walked "
+            f"block (threshold {cfg.support_distance:g}): the data say little there"
+        )
+    if session.n_valid < cfg.min_valid_cycles:
+        warn["few_cycles"] = (
+            f"only {session.n_valid} valid cycles of {session.n_cycles} in block "
+            f"{session.block} (threshold {cfg.min_valid_cycles}): a noisy state"
+        )
+    if not (np.isfinite(session.comfort) and np.isfinite(session.assistance)):
+        warn["unrated"] = f"block {session.block} has no comfort or assistance rating"
+    if session.reference_warnings:
+        warn["references"] = "; ".join(session.reference_warnings)
+    return Advice(
+        participant=session.participant,
+        block=session.block,
+        current=np.asarray(session.parameters, dtype=float),
+        update=np.asarray(update, dtype=float),
+        interval=interval,
+        predicted_change=coverage.predicted_change(update),
+        state=state,
+        mahalanobis=d_m,
+        inside_hull=inside,
+        support_distance=support,
+        warnings=warn,
+        level=cfg.level,
+    )

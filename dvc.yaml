@@ -1163,6 +1163,7 @@ stages:
     - book/intro.md
     - book/framework.md
     - data/closed_loop/compare
+    - data/clinic
     - book/executed/01_acquire.ipynb
     - book/executed/02_extract_features.ipynb
     - book/executed/03_build_references.ipynb

@@ -314,3 +314,23 @@ def test_tracked_outputs_equal_the_committed_files(project):
             a, b = _numbers(ours), _numbers(committed)
             assert len(a) == len(b), f"{name}: different shape from the committed file"
             assert a == pytest.approx(b, rel=2e-2, abs=1e-5), f"{name} moved beyond 2 %"
+
+
+def test_clinic_stage_and_landing_page_show_the_commands_recommendation(project):
+    """The clinic stage's worked example is what `elsa-hitl recommend --json` prints for the
+    default participant, and the landing page shows its table before the headline."""
+    proj, env = project[0], project[1]
+    worked = json.loads((proj / "data" / "metrics" / "clinic.json").read_text())["VP01"]
+    out = subprocess.run(
+        [str(Path(sys.executable).parent / "elsa-hitl"), "recommend", "data/raw/VP01", "--json",
+         "--no-log"],
+        cwd=proj, env=env, capture_output=True, text=True, check=True,
+    )  # fmt: skip
+    record = json.loads(out.stdout)
+    for p in ("d_plant", "theta_trig", "tau_lim"):
+        assert worked["parameters"][p]["next"] == pytest.approx(
+            record["parameters"][p]["next"], rel=1e-3
+        )
+    text = html.unescape((proj / "book/_build/html/intro.html").read_text())
+    assert text.index("What does it recommend?") < text.index("Does it tune?")
+    assert f"{record['parameters']['tau_lim']['next']:.3g}" in text

@@ -65,3 +65,15 @@ def test_a_block_without_a_state_is_refused(setup):
     empty = dataclasses.replace(session, features=np.full(6, np.nan))
     with pytest.raises(ValueError, match="no valid gait cycle"):
         advise(empty, model, coverage, ensemble)
+
+
+def test_landing_markdown_is_a_table_of_the_three_parameters(setup):
+    from elsa_hitl.clinic import landing_markdown
+
+    session, model, coverage, ensemble = setup
+    advice = advise(session, model, coverage, ensemble)
+    text = landing_markdown(advice, "m")
+    rows = [line for line in text.splitlines() if line.startswith("| ")]
+    assert len(rows) == 4  # header + d_plant, theta_trig, tau_lim
+    assert f"**{advice.next_parameters[1]:.3g}**" in rows[2]
+    assert f"{advice.interval[0, 2]:.3g} to {advice.interval[1, 2]:.3g}" in rows[3]

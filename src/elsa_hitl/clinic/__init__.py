@@ -10,7 +10,7 @@ warnings and audit trail (the library behind the `elsa-hitl` command).
 The card (one HTML page per session) is presentation and lives in `elsa_hitl.figures.clinic`.
 """
 
-from elsa_hitl.clinic.advice import Advice, AdviceSettings, advise
+from elsa_hitl.clinic.advice import Advice, AdviceSettings, advise, landing_markdown
 from elsa_hitl.clinic.audit import append_record, audit_record, session_hash
 from elsa_hitl.clinic.ensemble import Coverage, Ensemble, fit_ensemble, model_hash
 from elsa_hitl.clinic.session import SessionBlock, session_block
@@ -25,6 +25,7 @@ __all__ = [
     "append_record",
     "audit_record",
     "fit_ensemble",
+    "landing_markdown",
     "model_hash",
     "session_block",
     "session_hash",

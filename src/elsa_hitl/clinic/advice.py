@@ -205,6 +205,37 @@ class Advice:
         return "\n".join(lines)
 
 
+def landing_markdown(advice: Advice, model_name: str) -> str:
+    """The book's landing-page answer to "what does it recommend?" for one session (Markdown:
+    one sentence and a table of the three parameters in physical units)."""
+    nxt = advice.next_parameters
+    rows = []
+    for i, name in enumerate(TUNED_PARAMETERS):
+        interval = (
+            "-"
+            if advice.interval is None
+            else f"{advice.interval[0, i]:.3g} to {advice.interval[1, i]:.3g}"
+        )
+        rows.append(
+            f"| {name} [{PARAMETER_UNITS[name]}] | {advice.current[i]:.3g} | "
+            f"**{nxt[i]:.3g}** | {interval} |"
+        )
+    warned = ", ".join(advice.warnings) if advice.warnings else "none"
+    level = f"{advice.level:.0%}"
+    return "\n".join(
+        [
+            f"After block {advice.block} of the simulated participant {advice.participant}, "
+            f"the deployed model ({model_name}) recommends for the next block (warnings: "
+            f"{warned}):",
+            "",
+            f"| parameter | this block | next block | {level} interval (bootstrap ensemble) |",
+            "|---|---|---|---|",
+            *rows,
+            "",
+        ]
+    )
+
+
 def advise(
     session: SessionBlock,
     model: OPIModel,

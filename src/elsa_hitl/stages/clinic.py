@@ -6,7 +6,8 @@ stage) on the training transitions (data/transitions) and writes it to data/clin
 every participant folder under data/raw (with the pipeline's references,
 data/references/references.csv) and writes those records to
 data/metrics/clinic.json (the book's worked example; the same as
-`elsa-hitl recommend data/raw/<id> --json` prints).
+`elsa-hitl recommend data/raw/<id> --json` prints), and the first participant's as the
+landing page's table (data/clinic/recommendation.md).
 """
 
 from __future__ import annotations
@@ -26,6 +27,7 @@ from elsa_hitl.clinic import (
     SessionBlock,
     advise,
     fit_ensemble,
+    landing_markdown,
     model_hash,
     session_block,
 )
@@ -95,6 +97,9 @@ def run_clinic(
     write_json(
         base / "metrics" / "clinic.json",
         {a.participant: round_metrics(a.record()) for a in advice},
+    )
+    (base / "clinic" / "recommendation.md").write_text(
+        landing_markdown(advice[0], "the default OPI configuration, data/models/default_opi")
     )
     q = ((1 - level) / 2, (1 + level) / 2)
     intervals, own = [], []

@@ -77,3 +77,14 @@ def test_landing_markdown_is_a_table_of_the_three_parameters(setup):
     assert len(rows) == 4  # header + d_plant, theta_trig, tau_lim
     assert f"**{advice.next_parameters[1]:.3g}**" in rows[2]
     assert f"{advice.interval[0, 2]:.3g} to {advice.interval[1, 2]:.3g}" in rows[3]
+
+
+def test_the_record_shows_the_blocks_features_against_the_references(setup):
+    session, model, coverage, ensemble = setup
+    record = advise(session, model, coverage, ensemble).record()
+    ref = session.references.set_index("feature")
+    for i, f in enumerate(("f1", "f2", "f3", "f4", "f5", "f6")):
+        entry = record["features"][f]
+        assert entry["value"] == pytest.approx(session.features[i], rel=1e-12)
+        assert entry["reference"] == ref.loc[f, "value"] and entry["unit"] == ref.loc[f, "unit"]
+    assert record["cycles"] == {"valid": session.n_valid, "detected": session.n_cycles}

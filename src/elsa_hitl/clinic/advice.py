@@ -29,7 +29,7 @@ from numpy.typing import NDArray
 from elsa_hitl.clinic.ensemble import Coverage, Ensemble
 from elsa_hitl.clinic.session import SessionBlock
 from elsa_hitl.device import PARAMETER_UNITS, TUNED_PARAMETERS
-from elsa_hitl.gait.features import FEATURES
+from elsa_hitl.gait.features import FEATURE_NAMES, FEATURES
 from elsa_hitl.learn.opi import OPIModel
 
 FloatArray = NDArray[np.float64]
@@ -64,6 +64,8 @@ RECORD_SCHEMA: dict[str, Any] = {
     "required": [
         "participant",
         "block",
+        "cycles",
+        "features",
         "parameters",
         "interval_level",
         "state",
@@ -74,6 +76,31 @@ RECORD_SCHEMA: dict[str, Any] = {
     "properties": {
         "participant": {"type": "string"},
         "block": {"type": "integer", "minimum": 0},
+        "cycles": {
+            "type": "object",
+            "required": ["valid", "detected"],
+            "properties": {
+                "valid": {"type": "integer", "minimum": 0},
+                "detected": {"type": "integer", "minimum": 0},
+            },
+        },
+        "features": {
+            "type": "object",
+            "properties": {
+                f: {
+                    "type": "object",
+                    "required": ["value", "reference", "reference_sd", "unit"],
+                    "properties": {
+                        "value": _NUMBER,
+                        "reference": _NUMBER,
+                        "reference_sd": {"type": "number", "minimum": 0},
+                        "unit": {"type": "string"},
+                    },
+                }
+                for f in FEATURES
+            },
+            "additionalProperties": False,
+        },
         "parameters": {
             "type": "object",
             "required": list(TUNED_PARAMETERS),
@@ -145,6 +172,17 @@ class Advice:
     warnings: dict[str, str] = field(default_factory=dict)
     """{code: message}, codes of the module docstring."""
     level: float = 0.9
+    reference: FloatArray | None = None
+    """The six references f_ref in the participant's units, (6,) (the block's features are
+    state + reference)."""
+    reference_sd: FloatArray | None = None
+    """Their healthy sd, (6,)."""
+    units: tuple[str, ...] = ()
+    """Unit of each feature."""
+    n_valid: int = 0
+    """Valid gait cycles of the block."""
+    n_cycles: int = 0
+    """Gait cycles detected in the block."""
 
     @property
     def next_parameters(self) -> FloatArray:
@@ -165,9 +203,20 @@ class Advice:
             if self.interval is not None:
                 entry["interval"] = [float(self.interval[0, i]), float(self.interval[1, i])]
             params[name] = entry
+        features: dict[str, Any] = {}
+        if self.reference is not None and self.reference_sd is not None:
+            for i, f in enumerate(FEATURES):
+                features[f] = {
+                    "value": float(self.state[i] + self.reference[i]),
+                    "reference": float(self.reference[i]),
+                    "reference_sd": float(self.reference_sd[i]),
+                    "unit": self.units[i] if self.units else "",
+                }
         return {
             "participant": self.participant,
             "block": self.block,
+            "cycles": {"valid": self.n_valid, "detected": self.n_cycles},
+            "features": features,
             "parameters": params,
             "interval_level": self.level if self.interval is not None else None,
             "state": dict(zip(FEATURES, map(float, self.state), strict=True)),
@@ -184,7 +233,19 @@ class Advice:
 
     def summary(self) -> str:
         """A few lines for a prosthetist."""
-        lines = [f"{self.participant}, after block {self.block}: next block"]
+        lines = [
+            f"{self.participant}, block {self.block} ({self.n_valid} of {self.n_cycles} cycles "
+            "valid): gait against the healthy reference (mean +- sd)"
+        ]
+        if self.reference is not None and self.reference_sd is not None:
+            width = max(len(name) for name in FEATURE_NAMES.values())
+            for i, f in enumerate(FEATURES):
+                unit = self.units[i] if self.units else ""
+                lines.append(
+                    f"  {f} {FEATURE_NAMES[f]:<{width}} {self.state[i] + self.reference[i]:9.3g} "
+                    f"{unit:<6} (reference {self.reference[i]:.3g} +- {self.reference_sd[i]:.2g})"
+                )
+        lines.append(f"{self.participant}, after block {self.block}: next block")
         nxt = self.next_parameters
         for i, name in enumerate(TUNED_PARAMETERS):
             unit = PARAMETER_UNITS[name]
@@ -282,6 +343,7 @@ def advise(
         warn["unrated"] = f"block {session.block} has no comfort or assistance rating"
     if session.reference_warnings:
         warn["references"] = "; ".join(session.reference_warnings)
+    ref = session.references.set_index("feature").loc[list(FEATURES)]
     return Advice(
         participant=session.participant,
         block=session.block,
@@ -295,4 +357,9 @@ def advise(
         support_distance=support,
         warnings=warn,
         level=cfg.level,
+        reference=ref["value"].to_numpy(float),
+        reference_sd=ref["sd"].to_numpy(float),
+        units=tuple(str(u) for u in ref["unit"]),
+        n_valid=session.n_valid,
+        n_cycles=session.n_cycles,
     )

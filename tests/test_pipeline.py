@@ -332,5 +332,8 @@ def test_clinic_stage_and_landing_page_show_the_commands_recommendation(project)
             record["parameters"][p]["next"], rel=1e-3
         )
     text = html.unescape((proj / "book/_build/html/intro.html").read_text())
-    assert text.index("What does it recommend?") < text.index("Does it tune?")
+    # the sections of the page itself (the sidebar's part captions come earlier in the HTML)
+    assert text.index('<section id="what-does-it-recommend">') < text.index(
+        '<section id="does-it-tune">'
+    )
     assert f"{record['parameters']['tau_lim']['next']:.3g}" in text

@@ -189,6 +189,13 @@ class Advice:
         """p + a, (3,)."""
         return np.asarray(self.current + self.update, dtype=float)
 
+    def interval_text(self, i: int, sep: str = " .. ") -> str:
+        """Parameter i's interval as text ("low .. high", 3 significant digits; "-" without
+        an interval)."""
+        if self.interval is None:
+            return "-"
+        return f"{self.interval[0, i]:.3g}{sep}{self.interval[1, i]:.3g}"
+
     def record(self) -> dict[str, Any]:
         """Plain data (the JSON of `elsa-hitl recommend --json`; schema in tests)."""
         nxt = self.next_parameters
@@ -252,8 +259,7 @@ class Advice:
             text = f"  {name:<10} {nxt[i]:8.3g} {unit:<12} (now {self.current[i]:.3g}"
             text += f", change {self.update[i]:+.3g})"
             if self.interval is not None:
-                lo, hi = self.interval[:, i]
-                text += f"  {self.level:.0%} interval {lo:.3g} .. {hi:.3g}"
+                text += f"  {self.level:.0%} interval {self.interval_text(i)}"
             lines.append(text)
         change = ", ".join(
             f"{f} {d:+.3g}" for f, d in zip(FEATURES, self.predicted_change, strict=True)
@@ -272,14 +278,9 @@ def landing_markdown(advice: Advice, model_name: str) -> str:
     nxt = advice.next_parameters
     rows = []
     for i, name in enumerate(TUNED_PARAMETERS):
-        interval = (
-            "-"
-            if advice.interval is None
-            else f"{advice.interval[0, i]:.3g} to {advice.interval[1, i]:.3g}"
-        )
         rows.append(
             f"| {name} [{PARAMETER_UNITS[name]}] | {advice.current[i]:.3g} | "
-            f"**{nxt[i]:.3g}** | {interval} |"
+            f"**{nxt[i]:.3g}** | {advice.interval_text(i, ' to ')} |"
         )
     warned = ", ".join(advice.warnings) if advice.warnings else "none"
     level = f"{advice.level:.0%}"
@@ -316,9 +317,7 @@ def advise(
     warn: dict[str, str] = {}
     interval = None
     if ensemble is not None:
-        members = session.parameters + ensemble.updates(state, session.parameters)
-        q = ((1 - cfg.level) / 2, (1 + cfg.level) / 2)
-        interval = np.quantile(members, q, axis=0)
+        interval = ensemble.interval(state, session.parameters, cfg.level)
     else:
         warn["interval"] = "no bootstrap ensemble of this model: no interval"
     inside = coverage.inside_hull(state)

@@ -55,6 +55,12 @@ class Ensemble:
         """Each member's greedy physical update for one state (6,) at parameters (3,): (B, 3)."""
         return np.stack([m.recommend(state, parameters) for m in self.members])
 
+    def interval(self, state: FloatArray, parameters: FloatArray, level: float) -> FloatArray:
+        """The level-interval of the members' next parameters p + a_b for one state (6,) at
+        parameters (3,): quantiles (1 - level)/2 and (1 + level)/2, shape (2, 3) [low; high]."""
+        members = parameters + self.updates(state, parameters)
+        return np.asarray(np.quantile(members, ((1 - level) / 2, (1 + level) / 2), axis=0))
+
     def save(self, folder: Path) -> None:
         """ensemble.npz (every member's S, normalisers and cost shift; the resamples) and
         ensemble.json (configuration, model hash); deterministic, no timestamps."""

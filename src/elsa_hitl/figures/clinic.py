@@ -105,15 +105,10 @@ def _rows(advice: Advice) -> str:
     nxt = advice.next_parameters
     out = []
     for i, name in enumerate(TUNED_PARAMETERS):
-        interval = (
-            "-"
-            if advice.interval is None
-            else f"{advice.interval[0, i]:.3g} .. {advice.interval[1, i]:.3g}"
-        )
         out.append(
             f"<tr><td>{name}</td><td>{html.escape(PARAMETER_UNITS[name])}</td>"
             f"<td>{advice.current[i]:.3g}</td><td>{advice.update[i]:+.3g}</td>"
-            f"<td><b>{nxt[i]:.3g}</b></td><td>{interval}</td></tr>"
+            f"<td><b>{nxt[i]:.3g}</b></td><td>{advice.interval_text(i)}</td></tr>"
         )
     return "\n".join(out)
 

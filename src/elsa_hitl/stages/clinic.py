@@ -101,11 +101,10 @@ def run_clinic(
     (base / "clinic" / "recommendation.md").write_text(
         landing_markdown(advice[0], "the default OPI configuration, data/models/default_opi")
     )
-    q = ((1 - level) / 2, (1 + level) / 2)
     intervals, own = [], []
     for b, states in enumerate(data.states):
         s, p = states.mean(axis=0), data.params[b]
-        intervals.append(np.quantile(p + ensemble.updates(s, p), q, axis=0))
+        intervals.append(ensemble.interval(s, p, level))
         own.append(p + model.recommend(s, p))
     return ClinicResult(
         model, ensemble, coverage, data, sessions, advice, np.stack(intervals), np.stack(own)

@@ -126,9 +126,7 @@ def _recommendation(
         session = session_block(
             folder, block, extract, _references(root), speed_far_kmh=far, max_nan_run_s=max_nan
         )
-    except RawDataError as exc:
-        _fail(str(exc))
-    except ValueError as exc:
+    except ValueError as exc:  # RawDataError is one: the contract's list of problems
         _fail(str(exc))
     model = OPIModel.load(model_dir)
     identity: dict[str, Any] = {"model": str(model_dir), "model_sha256": model_hash(model_dir)}

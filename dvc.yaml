@@ -1154,6 +1154,103 @@ stages:
     metrics:
     - data/metrics/clinic.json:
         cache: false
+  participant:
+    foreach: ${participants}
+    do:
+      cmd: mkdir -p book/executed/participants data/participants data/metrics/participants && papermill
+        --log-level WARNING notebooks/18_participant.ipynb book/executed/participants/${key}.ipynb -p
+        participant_id '${key}' -p folder '${item}' -p angle_cutoff_hz ${extract_features.angle_cutoff_hz}
+        -p f1_cutoff_hz ${extract_features.f1_cutoff_hz} -p torque_cutoff_hz ${extract_features.torque_cutoff_hz}
+        -p filter_order ${extract_features.filter_order} -p load_threshold_nm ${extract_features.load_threshold_nm}
+        -p bridge_s ${extract_features.bridge_s} -p min_stance_s ${extract_features.min_stance_s} -p match_tol_s
+        ${extract_features.match_tol_s} -p hs_confirm_s ${extract_features.hs_confirm_s} -p min_state_trust
+        ${extract_features.min_state_trust} -p stride_rel_tol ${extract_features.stride_rel_tol} -p outlier_z
+        ${extract_features.outlier_z} -p min_cycles_for_outliers ${extract_features.min_cycles_for_outliers}
+        -p source '${build_references.source}' -p moreira_participants '${build_references.moreira_participants}'
+        -p speed_far_kmh ${build_references.speed_far_kmh} -p min_cycles_per_block ${build_transitions.min_cycles_per_block}
+        -p max_share_ratio ${build_transitions.max_share_ratio} -p max_nan_run_s ${acquire.max_nan_run_s}
+        -p gamma ${default_opi.gamma} -p n_iterations ${default_opi.n_iterations} -p tol ${default_opi.tol}
+        -p lambda_h ${default_opi.lambda_h} -p alpha ${default_opi.alpha} -p feature_weights '${default_opi.feature_weights}'
+        -p R_a_per_dim_scale '${default_opi.R_a_per_dim_scale}' -p sdp_eps ${default_opi.sdp_eps} -p lambda_reg
+        ${default_opi.lambda_reg} -p cost_shift_margin ${default_opi.cost_shift_margin} -p use_bias ${default_opi.use_bias}
+        -p reward_on '${default_opi.reward_on}' -p state_scaling '${default_opi.state_scaling}' -p state
+        '${default_opi.state}' -p step_limit ${default_opi.step_limit} -p cv_folds ${validate.cv_folds}
+        -p sensitivity_rel ${validate.sensitivity_rel} -p saturation_tol ${validate.saturation_tol} -p
+        validate_seed ${validate.seed} -p floor_factor ${validate.floor_factor} -p support_tol ${validate.support_tol}
+        -p support_share ${validate.support_share} -p bootstrap_resamples ${validate.bootstrap_resamples}
+        -p bootstrap_width ${validate.bootstrap_width} -p oscillation_steps ${validate.oscillation_steps}
+        -p oscillation_amplitude ${validate.oscillation_amplitude} -p oscillation_share ${validate.oscillation_share}
+        -p settle_tol ${validate.settle_tol} -p resamples ${clinic.resamples} -p seed ${clinic.seed} -p
+        level ${clinic.level} -p support_distance ${clinic.support_distance} && python -m elsa_hitl.nbclean
+        book/executed/participants/${key}.ipynb && python -m elsa_hitl.nbtitle book/executed/participants/${key}.ipynb
+        'Participant ${key}'
+      deps:
+      - notebooks/18_participant.ipynb
+      - ${item}
+      - src/elsa_hitl/clinic/__init__.py
+      - src/elsa_hitl/clinic/advice.py
+      - src/elsa_hitl/clinic/audit.py
+      - src/elsa_hitl/clinic/ensemble.py
+      - src/elsa_hitl/clinic/session.py
+      - src/elsa_hitl/device.py
+      - src/elsa_hitl/figures/clinic.py
+      - src/elsa_hitl/figures/features.py
+      - src/elsa_hitl/figures/style.py
+      - src/elsa_hitl/gait/events.py
+      - src/elsa_hitl/gait/extract.py
+      - src/elsa_hitl/gait/features.py
+      - src/elsa_hitl/gait/references.py
+      - src/elsa_hitl/healthy.py
+      - src/elsa_hitl/learn/config.py
+      - src/elsa_hitl/learn/opi/__init__.py
+      - src/elsa_hitl/learn/opi/costs.py
+      - src/elsa_hitl/learn/opi/evaluation.py
+      - src/elsa_hitl/learn/opi/improvement.py
+      - src/elsa_hitl/learn/opi/loop.py
+      - src/elsa_hitl/learn/opi/model.py
+      - src/elsa_hitl/learn/opi/quadratic.py
+      - src/elsa_hitl/learn/opi/scaling.py
+      - src/elsa_hitl/learn/reward.py
+      - src/elsa_hitl/learn/transitions.py
+      - src/elsa_hitl/learn/validate/__init__.py
+      - src/elsa_hitl/learn/validate/actions.py
+      - src/elsa_hitl/learn/validate/bellman.py
+      - src/elsa_hitl/learn/validate/crossval.py
+      - src/elsa_hitl/learn/validate/failure.py
+      - src/elsa_hitl/learn/validate/improvement.py
+      - src/elsa_hitl/learn/validate/sensitivity.py
+      - src/elsa_hitl/learn/validate/settings.py
+      - src/elsa_hitl/nbclean.py
+      - src/elsa_hitl/nbtitle.py
+      - src/elsa_hitl/paths.py
+      - src/elsa_hitl/rawdata/__init__.py
+      - src/elsa_hitl/rawdata/contract.py
+      - src/elsa_hitl/rawdata/csvfiles.py
+      - src/elsa_hitl/rawdata/read.py
+      - src/elsa_hitl/rawdata/validate.py
+      - src/elsa_hitl/rawdata/write.py
+      - src/elsa_hitl/resources/ankle_torque_quesada2016_falisse.csv
+      - src/elsa_hitl/resources/healthy_ankle_moreira2021_P1_1kmh.csv
+      - src/elsa_hitl/resources/references_moreira2021_P1.csv
+      - src/elsa_hitl/stages/build_references.py
+      - src/elsa_hitl/stages/build_transitions.py
+      - src/elsa_hitl/stages/common.py
+      - src/elsa_hitl/stages/participant.py
+      params:
+      - participants.${key}
+      - extract_features
+      - build_references
+      - build_transitions
+      - acquire.max_nan_run_s
+      - default_opi
+      - validate
+      - clinic
+      outs:
+      - data/participants/${key}
+      - book/executed/participants/${key}.ipynb
+      metrics:
+      - data/metrics/participants/${key}.json:
+          cache: false
   book:
     cmd: jupyter-book build book --warningiserror --keep-going --quiet
     deps:
@@ -1164,6 +1261,7 @@ stages:
     - book/framework.md
     - data/closed_loop/compare
     - data/clinic
+    - book/executed/participants
     - book/executed/01_acquire.ipynb
     - book/executed/02_extract_features.ipynb
     - book/executed/03_build_references.ipynb

@@ -140,3 +140,6 @@ clinic:                     # elsa-hitl recommend / card: the deployed model's (
   seed: 20240601
   level: 0.9                # coverage of the interval of each recommended parameter
   support_distance: 2.0     # warn when the next parameters lie farther than this (data spacings) from every walked block
+
+participants:               # stage participant@<id>: each one's own default-OPI model, validation and recommendation (a book page each); `elsa-hitl add FOLDER` adds a lab's folder
+  VP01: data/raw/VP01       # the default participant (the acquire stage's folder); a lab's folder: absolute, or relative to the project

@@ -60,6 +60,9 @@ parts:
   - caption: "For the clinic"
     chapters:
       - file: executed/17_clinic
+  - caption: Participants
+    chapters:
+      - glob: executed/participants/*
   - caption: Reproduction
     chapters:
       - file: executed/09_report

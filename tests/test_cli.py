@@ -38,7 +38,7 @@ def run(args, cwd, env_root=None):
 
 def test_the_command_is_installed_and_every_command_has_help(tmp_path):
     assert COMMAND.is_file(), f"{COMMAND}: not installed (pip install -e .)"
-    for args in ([], ["check"], ["recommend"], ["card"]):
+    for args in ([], ["check"], ["add"], ["recommend"], ["card"]):
         out = run([*args, "--help"], tmp_path)
         assert out.returncode == 0 and "Usage: elsa-hitl" in out.stdout
 
@@ -123,3 +123,79 @@ def test_card_is_one_self_contained_page(project, tmp_path):
         assert p in page
     for attr in ('src="http', "src='http", 'href="http', "url(http", "<script"):
         assert attr not in page  # nothing to fetch: it opens offline
+
+
+def test_recommend_uses_the_participants_own_model_once_it_has_one(project):
+    """After participant@VP09 the command reads data/participants/VP09/; for the default
+    participant that model is the deployed one, so the recommendation is the same."""
+    own = run(["recommend", "data/raw/VP09", "--json", "--no-log"], project)
+    assert own.returncode == 0, own.stderr
+    deployed = run(["recommend", "data/raw/VP09", "--json", "--no-log", "--model",
+                    "data/models/default_opi", "--ensemble", "data/clinic"], project)  # fmt: skip
+    assert deployed.returncode == 0, deployed.stderr
+    a, b = json.loads(own.stdout), json.loads(deployed.stdout)
+    assert Path(a["identity"]["model"]) == project / "data/participants/VP09/model"
+    assert Path(a["identity"]["ensemble"]) == project / "data/participants/VP09/ensemble"
+    assert a["identity"]["model_sha256"] == b["identity"]["model_sha256"]
+    strip = ("identity", "log")
+    assert {k: v for k, v in a.items() if k not in strip} == {
+        k: v for k, v in b.items() if k not in strip
+    }
+
+
+@pytest.fixture
+def lab_project(project, tmp_path):
+    """The scratch project with the repository's params.yaml, and a lab folder LAB05."""
+    from elsa_hitl.sim.recording import acquire_virtual, virtual_config
+
+    root = tmp_path / "project"
+    shutil.copytree(project, root, ignore=shutil.ignore_patterns("participants", "logs"))
+    shutil.copy(Path(__file__).resolve().parents[1] / "params.yaml", root / "params.yaml")
+    raw, _ = acquire_virtual(
+        virtual_config(participant_id="LAB05", n_blocks=3, cycles_per_block=8, rated_cycles=4),
+        tmp_path / "lab",
+        progress=False,
+    )
+    return root, raw.folder
+
+
+def test_add_lists_a_valid_folder_and_keeps_the_files_comments(lab_project):
+    import yaml
+
+    root, lab = lab_project
+    before = (root / "params.yaml").read_text()
+    out = run(["add", str(lab)], root)
+    assert out.returncode == 0, out.stderr
+    assert "added LAB05" in out.stdout and "dvc repro" in out.stdout
+    after = (root / "params.yaml").read_text()
+    assert yaml.safe_load(after)["participants"] == {"VP01": "data/raw/VP01", "LAB05": str(lab)}
+    # every line of the file is still there, comments included; one line is new
+    assert after.splitlines()[: len(before.splitlines())] == before.splitlines()
+    assert len(after.splitlines()) == len(before.splitlines()) + 1
+    again = run(["add", str(lab)], root)  # idempotent
+    assert again.returncode == 0 and "already listed" in again.stdout
+    assert (root / "params.yaml").read_text() == after
+    inside = root / "data" / "raw" / "VP09"  # a folder inside the project: a relative entry
+    out = run(["add", str(inside)], root)
+    assert out.returncode == 0, out.stderr
+    assert yaml.safe_load((root / "params.yaml").read_text())["participants"]["VP09"] == (
+        "data/raw/VP09"
+    )
+
+
+def test_add_refuses_a_broken_folder_and_a_second_folder_for_one_id(lab_project, tmp_path):
+    root, lab = lab_project
+    before = (root / "params.yaml").read_text()
+    broken = tmp_path / "broken" / "LAB05"
+    shutil.copytree(lab, broken)
+    (broken / "block_001.csv").unlink()
+    out = run(["add", str(broken)], root)
+    assert out.returncode == 1 and "Traceback" not in out.stderr
+    assert "block_001.csv: file missing" in out.stderr and "not added" in out.stderr
+    assert (root / "params.yaml").read_text() == before
+    assert run(["add", str(lab)], root).returncode == 0
+    (broken / "block_001.csv").write_bytes((lab / "block_001.csv").read_bytes())
+    out = run(["add", str(broken)], root)  # valid now, but LAB05 is another folder already
+    assert out.returncode == 1 and "participants.LAB05 already lists" in out.stderr
+    out = run(["add", str(lab)], tmp_path)  # outside a project
+    assert out.returncode == 1 and "no elsa-hitl project here" in out.stderr

@@ -37,6 +37,15 @@ STAGE_OF = {
         "build_transitions.min_cycles_per_block",
         "acquire.max_nan_run_s",
     ),
+    "18_participant": (
+        "extract_features",
+        "build_references",
+        "build_transitions",
+        "acquire.max_nan_run_s",
+        "default_opi",
+        "validate",
+        "clinic",
+    ),
 }
 """The params.yaml section(s) each notebook's parameters cell mirrors ("section.key": one key)."""
 
@@ -71,6 +80,11 @@ def test_parameters_cell_mirrors_params_yaml(path):
     found.pop("strategy", None) if path.stem == "11_closed_loop" else None
     if path.stem == "07_ablation":  # one stage per axis: the axis, then every axis's values
         assert found.pop("axis") in all_params["ablations"]
+    if path.stem == "18_participant":  # one stage per participant; validate's seed renamed
+        assert all_params["participants"][found.pop("participant_id")] == found.pop("folder")
+        params.update(seed=all_params["clinic"]["seed"])  # the clinic's (ensemble) seed
+        found = {k: v for k, v in found.items() if k != "validate_seed"}
+        assert parameters_of(path)["validate_seed"] == all_params["validate"]["seed"]
     assert found == params
 
 

@@ -337,3 +337,9 @@ def test_clinic_stage_and_landing_page_show_the_commands_recommendation(project)
         '<section id="does-it-tune">'
     )
     assert f"{record['parameters']['tau_lim']['next']:.3g}" in text
+    # participant@VP01: the default participant's own model is the deployed one, so its
+    # recommendation is the clinic's; its page carries its own title
+    own = json.loads((proj / "data/metrics/participants/VP01.json").read_text())
+    assert own["recommendation"] == worked
+    page = (proj / "book/_build/html/executed/participants/VP01.html").read_text()
+    assert "<title>Participant VP01 " in page and "Simulated participant." in page

@@ -2,13 +2,17 @@
 parameters, print a session card.
 
     elsa-hitl check FOLDER
+    elsa-hitl add FOLDER
     elsa-hitl recommend FOLDER [--model DIR] [--block N] [--json]
     elsa-hitl card FOLDER -o card.html
 
 The commands run inside an elsa-hitl project (the folder holding dvc.yaml, or
-ELSA_HITL_ROOT): the model, its bootstrap ensemble (data/clinic/, the `clinic` stage), the
-training transitions and the participants' references (data/references/references.csv; a
-participant not in it gets the bundled references in its units) come from there, and so do the
+ELSA_HITL_ROOT): the model, its bootstrap ensemble, the training transitions and the
+participant's references come from there: the participant's own (data/participants/<id>/, the
+`participant@<id>` stage, once `add` has listed the folder and `dvc repro` has run), else the
+deployed model (data/models/default_opi, its ensemble data/clinic/, data/transitions and
+data/references/references.csv; a participant not in it gets the bundled references in its
+units). So do the
 settings of feature extraction and of the reference lookup (params.yaml `acquire`,
 `extract_features`, `build_references`, `build_transitions`, `clinic`), so that a session's
 state is the one the pipeline would compute. A problem with the data exits with status 1 and
@@ -18,6 +22,7 @@ the list of problems (no traceback); a wrong option exits with status 2.
 from __future__ import annotations
 
 import json
+import re
 import sys
 from pathlib import Path
 from typing import Any, NoReturn
@@ -52,6 +57,11 @@ CLINIC = Path("data/clinic")
 TRANSITIONS = Path("data/transitions")
 REFERENCES = Path("data/references/references.csv")
 """The pipeline's references in each participant's units (the `build_references` stage)."""
+PARTICIPANTS = Path("data/participants")
+"""One folder per listed participant (stage `participant@<id>`): model/, ensemble/,
+transitions/, references.csv."""
+PARTICIPANT_ID = re.compile(r"[A-Za-z0-9][A-Za-z0-9_-]*")
+"""A participant id usable as a DVC stage key (participant@<id>) and a file name."""
 
 
 def _fail(message: str) -> NoReturn:
@@ -93,9 +103,19 @@ def _settings(params: dict[str, Any]) -> tuple[ExtractSettings, float, float, Ad
     return extract, max_nan, far, advice
 
 
-def _references(root: Path | None) -> pd.DataFrame | None:
-    path = None if root is None else root / REFERENCES
+def _references(path: Path | None) -> pd.DataFrame | None:
     return pd.read_csv(path) if path is not None and path.is_file() else None
+
+
+def _own(root: Path | None, folder: Path) -> Path | None:
+    """data/participants/<id>/ when the folder's participant has its own trained model there
+    (None otherwise, or when participant.json cannot be read: the contract reports that)."""
+    try:
+        pid = json.loads((folder / "participant.json").read_text())["id"]
+    except (OSError, ValueError, KeyError, TypeError):
+        return None
+    own = None if root is None else root / PARTICIPANTS / str(pid)
+    return own if own is not None and (own / "model" / "model.json").is_file() else None
 
 
 def _in_project(root: Path | None, path: Path | None, default: Path, what: str) -> Path:
@@ -115,16 +135,28 @@ def _recommendation(
 ) -> tuple[SessionBlock, Advice, dict[str, Any]]:
     root = _root()
     extract, max_nan, far, advice_settings = _settings(_params(root))
-    model_dir = _in_project(root, model_dir, DEFAULT_MODEL, "model")
-    clinic_dir = _in_project(root, clinic_dir, CLINIC, "ensemble")
-    transitions = _in_project(root, transitions, TRANSITIONS, "transitions")
+    explicit = (model_dir, clinic_dir, transitions) != (None, None, None)
+    own = None if explicit else _own(root, folder)
+    if own is not None:  # the participant's own model, ensemble, data and references
+        model_dir, clinic_dir, transitions = own / "model", own / "ensemble", own / "transitions"
+        references: Path | None = own / "references.csv"
+    else:
+        model_dir = _in_project(root, model_dir, DEFAULT_MODEL, "model")
+        clinic_dir = _in_project(root, clinic_dir, CLINIC, "ensemble")
+        transitions = _in_project(root, transitions, TRANSITIONS, "transitions")
+        references = None if root is None else root / REFERENCES
     if not (model_dir / "model.json").is_file():
         _fail(f"--model {model_dir}: no model.json there (run `dvc repro` first)")
     if not transitions.is_dir():
         _fail(f"--transitions {transitions}: not a folder (run `dvc repro` first)")
     try:
         session = session_block(
-            folder, block, extract, _references(root), speed_far_kmh=far, max_nan_run_s=max_nan
+            folder,
+            block,
+            extract,
+            _references(references),
+            speed_far_kmh=far,
+            max_nan_run_s=max_nan,
         )
     except ValueError as exc:  # RawDataError is one: the contract's list of problems
         _fail(str(exc))
@@ -187,6 +219,59 @@ def check(folder: Path) -> None:
         _fail(f"{exc}\n{len(exc.problems)} problem(s)")
     n = len(raw.blocks)
     click.echo(f"{folder}: valid ({raw.participant.id}, {n} blocks)")
+
+
+@main.command()
+@click.argument("folder", type=click.Path(path_type=Path))
+def add(folder: Path) -> None:
+    """List FOLDER, a participant in the raw data contract, in the project's params.yaml
+    (section `participants`, keyed by participant.json's id), so that the next `dvc repro` runs
+    stage participant@<id>: the participant's own model, validation, recommendation and book
+    page. Refuses a folder that `check` rejects and an id already listed with another folder.
+    A folder inside the project is written relative to it, any other as an absolute path."""
+    from ruamel.yaml import YAML
+
+    root = _root()
+    if root is None:
+        _fail(f"no elsa-hitl project here (no dvc.yaml above {Path.cwd()})")
+    _, max_nan, _, _ = _settings(_params(root))
+    try:
+        raw = read_raw(folder, max_nan_run_s=max_nan)
+    except RawDataError as exc:
+        _fail(f"{exc}\n{len(exc.problems)} problem(s); not added")
+    pid = raw.participant.id
+    if not PARTICIPANT_ID.fullmatch(pid):
+        _fail(
+            f"{folder / 'participant.json'}: id {pid!r} must be letters, digits, '_' or '-' "
+            "(it names the participant's stage and files); not added"
+        )
+    where = Path(folder).resolve()
+    entry = str(where.relative_to(root)) if where.is_relative_to(root) else str(where)
+    yaml_rt = YAML()  # round trip: the file's comments and order stay as they are
+    yaml_rt.width = 4096
+    yaml_rt.preserve_quotes = True
+    path = root / "params.yaml"
+    if not path.is_file():
+        _fail(f"{path}: missing; the project's params.yaml lists its participants")
+    params = yaml_rt.load(path.read_text(encoding="utf-8"))
+    listed = params.get("participants")
+    if listed is None:
+        params["participants"] = listed = {}
+    if pid in listed:
+        if (root / str(listed[pid])).resolve() == where:
+            click.echo(f"{pid} is already listed in {path} ({listed[pid]})")
+            return
+        _fail(
+            f"{path}: participants.{pid} already lists {listed[pid]}, not {entry}; remove that "
+            "entry first (a participant id names one folder)"
+        )
+    listed[pid] = entry
+    with path.open("w", encoding="utf-8") as out:
+        yaml_rt.dump(params, out)
+    click.echo(
+        f"added {pid}: {entry} to {path} (participants); run `dvc repro` to train its model and "
+        "build its page"
+    )
 
 
 _SESSION_OPTIONS = [

@@ -10,6 +10,8 @@ from pathlib import Path
 
 import yaml
 
+from elsa_hitl.gait.extract import extract_settings
+from elsa_hitl.learn.config import config_from_params
 from elsa_hitl.learn.validate import ValidationSettings
 from elsa_hitl.stages.acquire import run_acquire
 from elsa_hitl.stages.build_references import run_build_references
@@ -17,6 +19,7 @@ from elsa_hitl.stages.build_transitions import run_build_transitions
 from elsa_hitl.stages.clinic import run_clinic
 from elsa_hitl.stages.default_opi import run_default_opi
 from elsa_hitl.stages.extract_features import run_extract_features
+from elsa_hitl.stages.participant import run_participant
 from elsa_hitl.stages.train import run_train
 from elsa_hitl.stages.validate import run_validate
 
@@ -92,10 +95,32 @@ def files_under(folder):
 
 
 def declared_outputs(stage):
-    """The outs, metrics and plots that dvc.yaml declares for a stage."""
-    body = yaml.safe_load((ROOT / "dvc.yaml").read_text())["stages"][stage]
+    """The outs, metrics and plots that dvc.yaml declares for a stage ("name@key": one
+    instance of a foreach stage, its ${key} filled in)."""
+    name, _, key = stage.partition("@")
+    stage_def = yaml.safe_load((ROOT / "dvc.yaml").read_text())["stages"][name]
+    body = stage_def.get("do", stage_def)
     entries = body.get("outs", []) + body.get("metrics", []) + body.get("plots", [])
-    return [Path(e if isinstance(e, str) else next(iter(e))) for e in entries]
+    paths = [e if isinstance(e, str) else next(iter(e)) for e in entries]
+    return [Path(p.replace("${key}", key)) for p in paths]
+
+
+def run_participant_stage(root: Path, participant: str, folder: str, **overrides):
+    """Stage participant@<participant> on the scratch project's settings (the sections
+    above; the validate section with `FAILURE`'s 2-member bootstrap)."""
+    settings = dict(
+        extract=extract_settings(**EXTRACT),
+        references_source="bundled",
+        moreira_participants="1",
+        speed_far_kmh=0.25,
+        min_cycles_per_block=5,
+        max_share_ratio=3.0,
+        max_nan_run_s=0.5,
+        config=config_from_params(**DEFAULT),
+        validation=ValidationSettings(cv_folds=2, seed=3, **FAILURE),
+        **CLINIC,
+    )
+    return run_participant(participant, folder, **(settings | overrides), root=root, progress=False)
 
 
 def snapshot(root, outputs):
@@ -109,8 +134,8 @@ def snapshot(root, outputs):
 
 
 def build(root: Path):
-    """Run acquire ... clinic into `root`; for each stage, whether everything outside its
-    declared outputs was left untouched. Returns {stage: result} | {"untouched": {...}}."""
+    """Run acquire ... clinic and participant@VP09 into `root`; for each stage, whether
+    everything outside its declared outputs was left untouched. Returns {stage: result} | {"untouched": {...}}."""
     (root / "dvc.yaml").write_text("stages: {}\n")
     (root / "data").mkdir()
     runs = {
@@ -130,6 +155,7 @@ def build(root: Path):
             progress=False,
             **EXTRACT,
         ),
+        "participant@VP09": lambda: run_participant_stage(root, "VP09", "data/raw/VP09"),
     }
     outputs, untouched = {}, {}
     for stage, run in runs.items():

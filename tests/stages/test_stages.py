@@ -31,7 +31,7 @@ def test_stages_write_and_delete_only_their_declared_outputs(project):
     assert out["untouched"] == {stage: True for stage in out["untouched"]}
     folders = {p.name for p in (root / "data").iterdir()}
     assert folders == {"raw", "features", "references", "transitions", "models", "metrics",
-                       "validation", "clinic"}  # fmt: skip
+                       "validation", "clinic", "participants"}  # fmt: skip
 
 
 def test_extract_stage_equals_the_library_on_the_written_raw_data(project):

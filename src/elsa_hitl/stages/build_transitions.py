@@ -49,6 +49,34 @@ def run_build_transitions(
     cycles = pd.read_parquet(base / "features" / "cycles.parquet")
     blocks = pd.read_parquet(base / "features" / "blocks.parquet")
     refs = pd.read_csv(base / "references" / "references.csv")
+    data, states, excluded, notes = select_transitions(
+        cycles,
+        blocks,
+        refs,
+        min_cycles_per_block,
+        max_share_ratio,
+        base / "features" / "blocks.parquet",
+    )
+    for note in notes:
+        warnings.warn(note, stacklevel=2)
+    out = base / "transitions"
+    table = save_transitions(out, states, blocks, data)
+    excluded.to_csv(out / "excluded_blocks.csv", index=False, lineterminator="\n")
+    return TransitionsResult(data, states, excluded, table, notes)
+
+
+def select_transitions(
+    cycles: pd.DataFrame,
+    blocks: pd.DataFrame,
+    refs: pd.DataFrame,
+    min_cycles_per_block: int,
+    max_share_ratio: float,
+    source: Path,
+) -> tuple[TransitionSet, pd.DataFrame, pd.DataFrame, list[str]]:
+    """The transition set of the blocks with enough valid cycles (`run_build_transitions`),
+    the per-cycle states kept, the excluded blocks (participant, block, n_valid) and the
+    plain-language notes; `source` names the blocks' file in the error raised when no real
+    transition is left."""
     states = cycle_states(cycles, refs)
     counts = states.groupby(["participant", "block"]).size()
     enough = counts[counts >= min_cycles_per_block].index
@@ -63,17 +91,12 @@ def run_build_transitions(
     data = build_transition_set(states, blocks[bkey.isin(enough)])
     if len(data.pairs) == 0:
         raise ValueError(
-            f"{base / 'features' / 'blocks.parquet'}: no real transition to learn from; it needs "
+            f"{source}: no real transition to learn from; it needs "
             f"two consecutive blocks with >= {min_cycles_per_block} valid cycles each "
             f"(kept blocks: {list(zip(data.participant, data.block.tolist(), strict=True))})"
         )
     notes += dominant_blocks(data, max_share_ratio)
-    for note in notes:
-        warnings.warn(note, stacklevel=2)
-    out = base / "transitions"
-    table = save_transitions(out, states, blocks, data)
-    excluded.to_csv(out / "excluded_blocks.csv", index=False, lineterminator="\n")
-    return TransitionsResult(data, states, excluded, table, notes)
+    return data, states, excluded, notes
 
 
 def dominant_blocks(data: TransitionSet, max_ratio: float) -> list[str]:

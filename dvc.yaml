@@ -1261,6 +1261,7 @@ stages:
     - book/framework.md
     - data/closed_loop/compare
     - data/clinic
+    - data/metrics
     - book/executed/participants
     - book/executed/01_acquire.ipynb
     - book/executed/02_extract_features.ipynb
@@ -1291,5 +1292,8 @@ stages:
     - book/executed/15_default_opi.ipynb
     - book/executed/16_deployment.ipynb
     - book/executed/17_clinic.ipynb
+    params:
+    - ablations
+    - participants
     outs:
     - book/_build/html

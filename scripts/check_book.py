@@ -1,9 +1,13 @@
 """Open the built book in headless Chromium, from disk, and check every page.
 
 For every HTML page: it loads from file:// without any network request; every image decodes
-(non-zero natural width); MathJax has typeset the math (no raw TeX delimiters left in the
-visible text); the console shows no errors and no script throws. Saves screenshots of the
-landing page and of one figure page.
+(non-zero natural width) and opens full size on click (it sits in a link); MathJax has typeset
+the math (no raw TeX delimiters left in the visible text); the console shows no errors and no
+script throws; no table cell reads NaN, nan, None or <NA>; no stray cell output (a stream, a
+stderr message or a bare text result) is rendered; every local link (a download, another
+page) resolves to a file of the book; and no two pages share a title. On the landing page both
+answers (what it recommends, whether it tunes) start within the first screen (the first
+paragraph of each section). Saves screenshots of the landing page and of one figure page.
 
 Usage: python scripts/check_book.py [book/_build/html] [--screenshots DIR]
 Needs Chromium (Debian: apt-get install chromium) and the `playwright` package (pinned in
@@ -20,6 +24,7 @@ import sys
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
+from urllib.parse import unquote
 
 CHROMIUM_ARGS = [
     "--headless",
@@ -31,6 +36,13 @@ CHROMIUM_ARGS = [
 ]
 TEX_LEFTOVERS = re.compile(r"\$\$|\\\(|\\\)|\\\[|\\\]|\\begin\{|\\frac\{|\\mathcal\{")
 FIGURE_PAGE = "executed/05_train.html"
+LANDING = "intro.html"
+FIRST_SCREEN = ("what-does-it-recommend", "does-it-tune")
+"""Sections of the landing page whose first paragraph must start within the first screen."""
+MISSING_VALUE = re.compile(r"^\s*(nan|NaN|None|<NA>|NaT)\s*$")
+STRAY = ".cell_output .output.stream, .cell_output .output.stderr, .cell_output .output.text_plain"
+"""Cell outputs that are not a result a reader should see (myst-nb's classes)."""
+VIEWPORT = {"width": 1280, "height": 900}
 
 
 def chromium_path() -> str | None:
@@ -50,6 +62,7 @@ class PageReport:
     page: str
     images: int = 0
     math: int = 0
+    title: str = ""
     problems: list[str] = field(default_factory=list)
 
 
@@ -86,8 +99,65 @@ def check_page(page: Any, path: Path, html_dir: Path) -> PageReport:
         start = max(leftover.start() - 40, 0)
         report.problems.append(f"raw TeX in the text: ...{text[start : leftover.end() + 40]}...")
     report.math = page.evaluate("() => document.querySelectorAll('mjx-container').length")
+    redirected = page.url.split("#")[0] != path.as_uri()  # index.html forwards to the landing
+    report.title = "" if redirected else page.evaluate("() => document.title")
+    unlinked = page.evaluate(
+        "() => Array.from(document.querySelectorAll('article img'))"
+        ".filter(i => !i.closest('a[href]')).map(i => i.getAttribute('src'))"
+    )
+    report.problems += [f"figure does not open on click: {src}" for src in unlinked]
+    cells = page.evaluate(
+        "() => Array.from(document.querySelectorAll('td, th')).map(c => c.innerText)"
+    )
+    missing = [c for c in cells if MISSING_VALUE.match(c)]
+    if missing:
+        report.problems.append(f"{len(missing)} table cell(s) read {missing[0].strip()!r}")
+    stray = page.evaluate(
+        f"() => Array.from(document.querySelectorAll({STRAY!r})).map(o => o.innerText)"
+    )
+    report.problems += [f"stray cell output: {text.strip()[:80]!r}" for text in stray]
+    hrefs = page.evaluate(
+        "() => Array.from(document.querySelectorAll('a[href]')).map(a => a.getAttribute('href'))"
+    )
+    for href in hrefs:
+        target = local_target(path, href)
+        if target is not None and not target.is_file():
+            report.problems.append(f"link does not resolve: {href}")
+    if path.relative_to(html_dir).as_posix() == LANDING:
+        for section in FIRST_SCREEN:
+            top = page.evaluate(
+                f"() => {{ const e = document.getElementById({section!r});"
+                " const p = e && (e.querySelector('p') || e);"
+                " return p ? p.getBoundingClientRect().top : null; }"
+            )
+            if top is None or top >= VIEWPORT["height"]:
+                report.problems.append(f"landing page: section {section!r} not on the first screen")
     report.problems += errors
     return report
+
+
+def local_target(page: Path, href: str) -> Path | None:
+    """The file a relative link of `page` points to (None for an anchor, a URL, mailto:...)."""
+    if not href or href.startswith("#") or re.match(r"^[a-zA-Z][a-zA-Z0-9+.-]*:", href):
+        return None
+    name = unquote(href.split("#", 1)[0].split("?", 1)[0])
+    if not name:
+        return None
+    target = (page.parent / name).resolve()
+    return target / "index.html" if target.is_dir() else target
+
+
+def duplicate_titles(reports: list[PageReport]) -> None:
+    """Add a problem to every page that shares its title with another (redirect pages aside)."""
+    by_title: dict[str, list[PageReport]] = {}
+    for r in reports:
+        if r.title:
+            by_title.setdefault(r.title, []).append(r)
+    for title, same in by_title.items():
+        if len(same) > 1:
+            for r in same:
+                others = ", ".join(o.page for o in same if o is not r)
+                r.problems.append(f"title {title!r} also on {others}")
 
 
 def check_book(html_dir: Path, screenshots: Path | None = None) -> list[PageReport]:
@@ -100,7 +170,7 @@ def check_book(html_dir: Path, screenshots: Path | None = None) -> list[PageRepo
     reports = []
     with sync_playwright() as pw:
         browser = pw.chromium.launch(executable_path=exe, args=CHROMIUM_ARGS)
-        context = browser.new_context(viewport={"width": 1280, "height": 900})
+        context = browser.new_context(viewport=VIEWPORT)
 
         def offline(route: Any) -> None:
             if route.request.url.startswith("file://"):
@@ -113,6 +183,7 @@ def check_book(html_dir: Path, screenshots: Path | None = None) -> list[PageRepo
             page = context.new_page()
             reports.append(check_page(page, path, html_dir))
             page.close()
+        duplicate_titles(reports)
         if screenshots is not None:
             screenshots.mkdir(parents=True, exist_ok=True)
             for name, rel in (("landing", "index.html"), ("figure_page", FIGURE_PAGE)):

@@ -248,7 +248,8 @@ def test_report_is_generated_from_the_metrics(project):
     )
     assert len(table) > 200
     findings = table[table["finding holds here"] != ""]
-    assert set(findings["finding holds here"]) <= {"yes", "no", "-"} and len(findings) >= 20
+    assert set(findings["finding holds here"]) <= {"yes", "no", "not testable here"}
+    assert len(findings) >= 20
     page = (proj / "book" / "_build" / "html" / "executed" / "09_report.html").read_text()
     assert "Reproduction report" in page and "simulated" in page.lower()
     ours = json.loads((proj / "data" / "metrics" / "baseline.json").read_text())

@@ -49,3 +49,41 @@ def test_findings_reject_contrary_metrics():
     assert not al[0][1][1]
     # a missing variant is "not tested", not a verdict
     assert get_axis("R_a_per_dim_scale").judge("1,1,1", base, [])[0][1] is None
+
+
+def test_the_bias_absorption_verdict_tests_the_magnitude_not_only_the_correlation():
+    """This run's S[1,1] rises with the horizon (r > 0.99 over four points) but only x1.23
+    from 0.8 to 0.95, where 1/(1 - gamma) and the thesis's S[1,1] quadruple: not "yes"."""
+    gamma = get_axis("gamma")
+    ours = [(0.8, {"S11": 11.17}), (0.85, {"S11": 11.8}), (0.95, {"S11": 13.78})]
+    text, holds = gamma.judge(0.9, {"S11": 12.4}, ours)[0][1]
+    assert holds is False and "x1.23" in text and "x4.00" in text
+    proportional = [(g, {"S11": 3.0 / (1 - g)}) for g in (0.8, 0.85, 0.95)]
+    assert gamma.judge(0.9, {"S11": 30.0}, proportional)[0][1][1] is True
+
+
+def test_a_saturation_gain_cannot_be_seen_at_the_ceiling():
+    """F.1 under 100 % -> 100 % saturation is "not testable here", not "yes"; a real gain with
+    a worse sensitivity holds; no gain does not."""
+    weights = get_axis("feature_weights")
+    base = {"saturated_at_least_one": 1.0, "sensitivity_p95": 2.0}
+
+    found = weights.judge(
+        "uniform",
+        base,
+        [("inverse_variance", {"saturated_at_least_one": 1.0, "sensitivity_p95": 3.0})],
+    )
+    ceiling = next(ev for c, ev in found if c.startswith("inverse-variance"))
+    assert ceiling[1] is None and "ceiling" in ceiling[0]
+    found = weights.judge(
+        "uniform",
+        {"saturated_at_least_one": 0.7, "sensitivity_p95": 2.0},
+        [("inverse_variance", {"saturated_at_least_one": 0.68, "sensitivity_p95": 3.0})],
+    )
+    assert next(ev for c, ev in found if c.startswith("inverse-variance"))[1] is True
+    found = weights.judge(
+        "uniform",
+        {"saturated_at_least_one": 0.7, "sensitivity_p95": 2.0},
+        [("inverse_variance", {"saturated_at_least_one": 0.7, "sensitivity_p95": 3.0})],
+    )
+    assert next(ev for c, ev in found if c.startswith("inverse-variance"))[1] is False

@@ -115,3 +115,33 @@ def test_matrix_helpers_known_answers():
 def test_report_table_formats_cells():
     t = report_table([{"a": 1.234567, "b": float("nan"), "c": 3, "d": "text"}])
     assert list(t.iloc[0]) == ["1.235", "-", "3", "text"]
+
+
+def _verdict(name, run):
+    test = next(t for _, claim, t in FINDINGS if t.__name__ == name)
+    return test(run, 5)
+
+
+def test_run_level_verdicts_test_the_magnitude_and_can_be_not_testable():
+    """Table 8.2 holds only for R_a = 1,1,5; "relaxes both limitations" needs each to fall by
+    10 % and is not testable when nothing was adopted (the retained model is the baseline)."""
+    import dataclasses
+
+    thesis = thesis_as_run()
+    assert _verdict("_f_only_ra_adopted", thesis)[2] is True
+    assert _verdict("_f_retained_improves", thesis)[2] is True  # -55 % and -34 %
+    other = [dict(d) | ({"value": "1,5,5"} if d["decision"] == "adopt" else {})
+             for d in thesis.decisions]  # fmt: skip
+    assert _verdict("_f_only_ra_adopted", dataclasses.replace(thesis, decisions=other))[2] is False
+    flat = dict(thesis.retained) | {"saturated_at_least_one": 1.0}
+    stuck = dataclasses.replace(
+        thesis, baseline=dict(thesis.baseline) | {"saturated_at_least_one": 1.0}, retained=flat
+    )  # 100 % -> 100 %: the sensitivity alone does not make "both"
+    assert _verdict("_f_retained_improves", stuck)[2] is False
+    none = [dict(d) | {"decision": "keep baseline", "value": None} for d in thesis.decisions]
+    kept = dataclasses.replace(thesis, decisions=none, retained=dict(thesis.baseline))
+    assert _verdict("_f_retained_improves", kept)[2] is None
+    rows = reproduction_report(kept)
+    row = next(r for r in rows if r["quantity"].startswith("the retained configuration relaxes"))
+    assert row["finding holds here"] == "not testable here"
+    assert summary(rows)["undecided"] >= 1

@@ -9,6 +9,7 @@ from elsa_hitl.campaign.retain import (
     DecisionRule,
     decide,
     decisions_table,
+    in_order,
     most_impactful,
     retained_comparison,
     retained_config,
@@ -89,10 +90,19 @@ def test_most_impactful_and_the_tables():
     t71 = table_7_1(OPIConfig(), {"gamma": ["0.8", "1e-05"]})
     assert list(t71["axis"]) == list(AXIS_NAMES)
     row = t71.set_index("axis").loc["gamma"]
-    assert row["tested (this run)"] == "0.8; 1e-05" and row["tested (thesis)"] == "0.80; 0.85; 0.95"
+    # numeric order, not the metric files' text order (where 1e-05 sorts after 0.8)
+    assert row["tested (this run)"] == "1e-05; 0.8" and row["tested (thesis)"] == "0.80; 0.85; 0.95"
+    assert in_order(["0.0001", "10", "1e-05", "1"]) == ["1e-05", "0.0001", "1", "10"]
+    assert in_order(["1,5,5", "1,1,5"]) == ["1,5,5", "1,1,5"]  # not numbers: as given
     assert t71.set_index("axis").loc["alpha", "tested (this run)"] == "-"
-    t82 = decisions_table([{"axis": "gamma", "decision": "keep baseline", "value": None}])
-    assert t82["thesis (real data)"].tolist() == ["keep 0.9"]
+    t82 = decisions_table(
+        [
+            {"axis": "gamma", "decision": "keep baseline", "value": None},
+            {"axis": "R_a_per_dim_scale", "decision": "adopt", "value": "1,5,5"},
+        ]
+    )
+    assert t82["thesis (real data)"].tolist()[0] == "keep 0.9"
+    assert t82["value"].tolist() == ["- (baseline kept)", "1,5,5"]  # no NaN cell
     cmp = retained_comparison(dict.fromkeys(RETAINED_ROWS, 1.0), dict.fromkeys(RETAINED_ROWS, 2.0))
     assert cmp.loc["saturated_at_least_one", "thesis baseline"] == pytest.approx(0.697)
     assert (cmp["retained"] == 2.0).all()

@@ -135,7 +135,8 @@ def snapshot(root, outputs):
 
 def build(root: Path):
     """Run acquire ... clinic and participant@VP09 into `root`; for each stage, whether
-    everything outside its declared outputs was left untouched. Returns {stage: result} | {"untouched": {...}}."""
+    everything outside its declared outputs was left untouched. Returns
+    {stage: result} | {"untouched": {...}}."""
     (root / "dvc.yaml").write_text("stages: {}\n")
     (root / "data").mkdir()
     runs = {

@@ -18,8 +18,16 @@ import numpy as np
 from elsa_hitl.campaign.units import TABLE_ROWS, display_value
 
 Metrics = dict[str, Any]
-Evidence = tuple[str, bool] | None
-"""(evidence text, the finding holds) or None when the metrics lack the numbers needed."""
+Evidence = tuple[str, bool | None] | None
+"""(evidence text, the finding holds: True, False, or None when the contrast it needs does not
+exist in these metrics, "not testable here"), or None when the metrics lack the numbers
+needed."""
+GAMMA_RATIO_BAND = 1.5
+"""S[1,1] tracks 1/(1 - gamma) when, across the sweep, its ratio (largest gamma over smallest)
+is within this factor of the ratio of 1/(1 - gamma) (Appendix E.3: 0.8 -> 0.95 quadruples it;
+the thesis: 19.6 -> 80.7, x4.1), besides a correlation above 0.95."""
+CEILING = 0.999
+"""A share at or above this is at its ceiling: it cannot rise, so a gain needs it below."""
 Variants = list[tuple[str, Metrics]]
 """(value key, metrics) of every variant of an axis."""
 FindingTest = Callable[[Any, Metrics, Variants], Evidence]
@@ -96,8 +104,14 @@ def _gamma_bias(base_value: Any, base: Metrics, vs: Variants) -> Evidence:
         return None
     g, s11 = np.array(pts).T
     r = float(np.corrcoef(1 / (1 - g), s11)[0, 1])
+    ratio, predicted = s11[-1] / s11[0], (1 - g[0]) / (1 - g[-1])
     text = ", ".join(f"{s:.2f} at {x:g}" for x, s in pts)
-    return f"S[1,1] = {text}; r(S[1,1], 1/(1 - gamma)) = {r:.3f}", r > 0.95
+    in_band = 1 / GAMMA_RATIO_BAND <= ratio / predicted <= GAMMA_RATIO_BAND
+    return (
+        f"S[1,1] = {text}; r(S[1,1], 1/(1 - gamma)) = {r:.3f}; S[1,1] x{ratio:.2f} where "
+        f"1/(1 - gamma) goes x{predicted:.2f} (band: within x{GAMMA_RATIO_BAND:g})",
+        bool(r > 0.95 and in_band),
+    )
 
 
 def _baseline_best(key: str, axis_label: str) -> FindingTest:
@@ -158,15 +172,20 @@ def _alpha_monotone(base_value: Any, base: Metrics, vs: Variants) -> Evidence:
 
 
 def _invvar_tradeoff(base_value: Any, base: Metrics, vs: Variants) -> Evidence:
+    """Inverse-variance weights lower the at-least-one saturation (a gain, however small)
+    and raise the sensitivity p95; not testable when the saturation is at its ceiling under
+    both weightings (nothing can show a gain)."""
     m = _pick(vs, "inverse_variance")
     keys = ("saturated_at_least_one", "sensitivity_p95")
     if m is None or not finite(*(base.get(k) for k in keys), *(m.get(k) for k in keys)):
         return None
-    return (
+    text = (
         f"sat. >= 1 dim {100 * base[keys[0]]:.1f} -> {100 * m[keys[0]]:.1f} %, "
-        f"sens. p95 {base[keys[1]]:.2f} -> {m[keys[1]]:.2f}",
-        m[keys[0]] <= base[keys[0]] and m[keys[1]] > base[keys[1]],
+        f"sens. p95 {base[keys[1]]:.2f} -> {m[keys[1]]:.2f}"
     )
+    if min(base[keys[0]], m[keys[0]]) >= CEILING:
+        return text + " (saturation at its ceiling under both)", None
+    return text, bool(m[keys[0]] < base[keys[0]] and m[keys[1]] > base[keys[1]])
 
 
 R_A_FINDINGS = (

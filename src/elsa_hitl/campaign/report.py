@@ -46,8 +46,13 @@ def _chapter_rank(section: str) -> int:
     return len(_CHAPTERS)
 
 
-def _yes_no(holds: bool) -> str:
-    return "yes" if holds else "no"
+NOT_TESTABLE = "not testable here"
+"""The third outcome of a finding: the contrast it needs does not exist in this run (nothing
+moved), or the run did not compute what it needs."""
+
+
+def _yes_no(holds: bool | None) -> str:
+    return NOT_TESTABLE if holds is None else ("yes" if holds else "no")
 
 
 def _number(section: str, quantity: str, thesis: Any, ours: Any) -> Row:
@@ -106,7 +111,7 @@ def _finding_rows(r: RunResults, band_from_iteration: int) -> list[Row]:
     for section, claim, test in FINDINGS:
         v = test(r, band_from_iteration)
         rows.append(
-            _finding(section, claim, "-", "not computed", "-")
+            _finding(section, claim, "-", "not computed", NOT_TESTABLE)
             if v is None
             else _finding(section, claim, v[0], v[1], _yes_no(v[2]))
         )
@@ -123,7 +128,7 @@ def _finding_rows(r: RunResults, band_from_iteration: int) -> list[Row]:
                     claim,
                     "-" if there is None else there[0],
                     "not tested" if here is None else here[0],
-                    "-" if here is None else _yes_no(here[1]),
+                    NOT_TESTABLE if here is None else _yes_no(here[1]),
                 )
             )
     return rows
@@ -162,5 +167,5 @@ def summary(rows: list[Row]) -> dict[str, int]:
         "findings": len(findings),
         "hold": findings.count("yes"),
         "do_not_hold": findings.count("no"),
-        "undecided": findings.count("-"),
+        "undecided": findings.count(NOT_TESTABLE),
     }

@@ -11,8 +11,12 @@ from elsa_hitl.campaign.report_numbers import band, lreg_shrinkage, most_impactf
 from elsa_hitl.campaign.results import RunResults
 from elsa_hitl.gait.features import FEATURES
 
-Verdict = tuple[str, str, bool] | None
-"""(thesis evidence, this run's evidence, holds here) or None when not computable."""
+Verdict = tuple[str, str, bool | None] | None
+"""(thesis evidence, this run's evidence, holds here: True, False, or None when the contrast
+it needs does not exist in this run), or None when not computable."""
+RELAXED = 0.10
+"""A limitation counts as relaxed when it falls by at least this share of its baseline value
+(the thesis's retained configuration: -55 % saturation, -34 % sensitivity p95)."""
 
 
 def _f_no_strict_convergence(r: RunResults, s: int) -> Verdict:
@@ -81,19 +85,30 @@ def _f_ra_most_impactful(r: RunResults, s: int) -> Verdict:
 
 
 def _f_only_ra_adopted(r: RunResults, s: int) -> Verdict:
-    adopted = sorted(d["axis"] for d in r.decisions if d["decision"] == "adopt")
-    text = ", ".join(f"{d['axis']} = {d['value']}" for d in r.decisions if d["decision"] == "adopt")
-    return "R_a x5 on tau_lim only", text or "nothing adopted", adopted == ["R_a_per_dim_scale"]
+    """Table 8.2: the thesis adopts one value, R_a scales (1, 1, 5) (tau_lim's action cost x5),
+    and nothing else; the finding holds only for that axis with that value."""
+    adopted = {d["axis"]: str(d["value"]) for d in r.decisions if d["decision"] == "adopt"}
+    text = ", ".join(f"{axis} = {value}" for axis, value in adopted.items())
+    return (
+        "R_a_per_dim_scale = 1,1,5 (R_a x5 on tau_lim only)",
+        text or "nothing adopted",
+        adopted == {"R_a_per_dim_scale": "1,1,5"},
+    )
 
 
 def _f_retained_improves(r: RunResults, s: int) -> Verdict:
+    """Both limitations (at-least-one saturation, sensitivity p95) fall by at least RELAXED of
+    their baseline; not testable when the retained configuration is the baseline."""
     keys = ("saturated_at_least_one", "sensitivity_p95")
     b, m = r.baseline, r.retained
+    adopted = any(d["decision"] == "adopt" for d in r.decisions)
+    relaxed = [b[k] > 0 and (b[k] - m[k]) / b[k] >= RELAXED for k in keys]
     return (
-        "sat. >= 1 dim 69.7 -> 31 %, sens. p95 13.87 -> 9.22",
+        "sat. >= 1 dim 69.7 -> 31 %, sens. p95 13.87 -> 9.22 (-55 %, -34 %)",
         f"sat. >= 1 dim {pct(b[keys[0]]):.1f} -> {pct(m[keys[0]]):.1f} %, "
-        f"sens. p95 {b[keys[1]]:.2f} -> {m[keys[1]]:.2f}",
-        all(m[k] <= b[k] for k in keys) and any(m[k] < b[k] for k in keys),
+        f"sens. p95 {b[keys[1]]:.2f} -> {m[keys[1]]:.2f} "
+        f"(each must fall by {pct(RELAXED):.0f} %)",
+        all(relaxed) if adopted else None,
     )
 
 

@@ -69,12 +69,23 @@ def _rejection(value: Any, change: dict[str, float], rule: DecisionRule) -> str 
     return f"{value}: {'; '.join(why)}"
 
 
+def in_order(values: Iterable[Any]) -> list[Any]:
+    """An axis's tested values in numeric order when every one is a number (the metric files
+    key them by their text, which sorts 1e-05 after 10), else as given."""
+    listed = list(values)
+    try:
+        return sorted(listed, key=lambda v: float(v))
+    except (TypeError, ValueError):
+        return listed
+
+
 def _decide_axis(
     axis: str, baseline: Metrics, by_value: Mapping[Any, Metrics], rule: DecisionRule
 ) -> dict[str, Any]:
     keys = (*rule.principal, *rule.guards)
     best_value, best_gain, reasons = None, 0.0, []
-    for value, m in by_value.items():
+    for value in in_order(by_value):
+        m = by_value[value]
         change = {k: _relative_change(m[k], baseline[k]) for k in keys}
         reason = _rejection(value, change, rule)
         if reason is not None:
@@ -152,7 +163,9 @@ def table_7_1(baseline: OPIConfig, tested: Mapping[str, Iterable[Any]]) -> Any:
             {
                 "axis": axis.name,
                 "baseline (this run)": axis.of_config(baseline),
-                "tested (this run)": "; ".join(axis.display(v) for v in tested.get(axis.name, []))
+                "tested (this run)": "; ".join(
+                    axis.display(v) for v in in_order(tested.get(axis.name, []))
+                )
                 or "-",
                 "baseline (thesis)": axis.thesis_baseline,
                 "tested (thesis)": "; ".join(axis.thesis_values),
@@ -166,6 +179,8 @@ def decisions_table(decisions: Iterable[Mapping[str, Any]]) -> Any:
     import pandas as pd
 
     table = pd.DataFrame(list(decisions))
+    kept = table["value"].isna()
+    table["value"] = table["value"].astype(object).where(~kept, "- (baseline kept)")
     table["thesis (real data)"] = table["axis"].map(TABLE_8_2)
     return table
 

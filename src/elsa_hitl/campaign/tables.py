@@ -64,7 +64,9 @@ def axis_findings(run: AxisRun) -> list[dict[str, Any]]:
                 "thesis (real data)": "not reported" if there is None else there[0],
                 "holds there": "-" if there is None else ("yes" if there[1] else "no"),
                 "this run": "not tested" if here is None else here[0],
-                "holds here": "-" if here is None else ("yes" if here[1] else "no"),
+                "holds here": "not testable here"
+                if here is None or here[1] is None
+                else ("yes" if here[1] else "no"),
             }
         )
     return rows

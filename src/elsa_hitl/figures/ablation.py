@@ -202,7 +202,9 @@ CAPTIONS: dict[str, str] = {
     "C.1": "S_abl - S_base entry by entry (red: grew, blue: shrank). Look at the bottom-right "
     "action block and at the state-action couplings beside it.",
     "8.10": "S(lambda_h = 1) - S_baseline. Look at the diagonal of the bottom-right 3 x 3 "
-    "action block: uniformly negative is the thesis's curvature collapse.",
+    "action block: in the thesis it is uniformly negative (the curvature collapse); the "
+    "finding 'the action curvature collapses at lambda_h = 1' on this page says whether this "
+    "run shows it.",
     "E.1": "S_abl - S_base per discount factor. Look at the top-left entry S[1,1]: in the "
     "thesis it dominates every panel (bias absorption, Appendix E).",
     "F.1": "Share of each feature in the feature term of the reward; the dashed line is the "

@@ -153,7 +153,8 @@ stages:
       -p R_a_per_dim_scale '${train.R_a_per_dim_scale}' -p sdp_eps ${train.sdp_eps} -p lambda_reg ${train.lambda_reg}
       -p cost_shift_margin ${train.cost_shift_margin} -p use_bias ${train.use_bias} -p reward_on '${train.reward_on}'
       -p state_scaling '${train.state_scaling}' -p state '${train.state}' -p step_limit ${train.step_limit}
-      -p small_dataset_transitions ${train.small_dataset_transitions} && python -m elsa_hitl.nbclean book/executed/05_train.ipynb
+      -p small_dataset_transitions ${train.small_dataset_transitions} -p band_from_iteration ${report.band_from_iteration}
+      && python -m elsa_hitl.nbclean book/executed/05_train.ipynb
     deps:
     - notebooks/05_train.ipynb
     - data/transitions
@@ -178,6 +179,7 @@ stages:
     - src/elsa_hitl/stages/train.py
     params:
     - train
+    - report.band_from_iteration
     outs:
     - data/models/baseline
     - data/models/small_dataset
@@ -1085,6 +1087,104 @@ stages:
     outs:
     - data/diagnosis
     - book/executed/14_diagnosis.ipynb
+  calibration:
+    cmd: mkdir -p book/executed data/metrics && papermill --log-level WARNING notebooks/19_calibration.ipynb
+      book/executed/19_calibration.ipynb -p participants ${calibration.participants} -p seeds ${calibration.seeds}
+      -p workers ${calibration.workers} -p split_seed ${calibration.split_seed} -p cohort_seed ${closed_loop.cohort_seed}
+      -p walk_seed ${closed_loop.seed} -p deployment_exploration ${closed_loop.deployment_exploration}
+      -p deployment_blocks ${closed_loop.deployment_blocks} -p gamma ${default_opi.gamma} -p n_iterations
+      ${default_opi.n_iterations} -p tol ${default_opi.tol} -p lambda_h ${default_opi.lambda_h} -p alpha
+      ${default_opi.alpha} -p feature_weights '${default_opi.feature_weights}' -p R_a_per_dim_scale '${default_opi.R_a_per_dim_scale}'
+      -p sdp_eps ${default_opi.sdp_eps} -p lambda_reg ${default_opi.lambda_reg} -p cost_shift_margin ${default_opi.cost_shift_margin}
+      -p use_bias ${default_opi.use_bias} -p reward_on '${default_opi.reward_on}' -p state_scaling '${default_opi.state_scaling}'
+      -p state '${default_opi.state}' -p step_limit ${default_opi.step_limit} -p resamples ${clinic.resamples}
+      -p ensemble_seed ${clinic.seed} -p level ${clinic.level} && python -m elsa_hitl.nbclean book/executed/19_calibration.ipynb
+    deps:
+    - notebooks/19_calibration.ipynb
+    - src/elsa_hitl/clinic/__init__.py
+    - src/elsa_hitl/clinic/advice.py
+    - src/elsa_hitl/clinic/audit.py
+    - src/elsa_hitl/clinic/calibration.py
+    - src/elsa_hitl/clinic/ensemble.py
+    - src/elsa_hitl/clinic/session.py
+    - src/elsa_hitl/device.py
+    - src/elsa_hitl/evaluation/calibration.py
+    - src/elsa_hitl/evaluation/environment.py
+    - src/elsa_hitl/evaluation/episodes.py
+    - src/elsa_hitl/evaluation/metrics.py
+    - src/elsa_hitl/evaluation/strategies/__init__.py
+    - src/elsa_hitl/evaluation/strategies/base.py
+    - src/elsa_hitl/evaluation/strategies/bo.py
+    - src/elsa_hitl/evaluation/strategies/cmaes.py
+    - src/elsa_hitl/evaluation/strategies/opi.py
+    - src/elsa_hitl/evaluation/strategies/simple.py
+    - src/elsa_hitl/figures/calibration.py
+    - src/elsa_hitl/figures/style.py
+    - src/elsa_hitl/gait/events.py
+    - src/elsa_hitl/gait/extract.py
+    - src/elsa_hitl/gait/features.py
+    - src/elsa_hitl/gait/references.py
+    - src/elsa_hitl/healthy.py
+    - src/elsa_hitl/learn/config.py
+    - src/elsa_hitl/learn/opi/__init__.py
+    - src/elsa_hitl/learn/opi/costs.py
+    - src/elsa_hitl/learn/opi/evaluation.py
+    - src/elsa_hitl/learn/opi/improvement.py
+    - src/elsa_hitl/learn/opi/loop.py
+    - src/elsa_hitl/learn/opi/model.py
+    - src/elsa_hitl/learn/opi/quadratic.py
+    - src/elsa_hitl/learn/opi/scaling.py
+    - src/elsa_hitl/learn/reward.py
+    - src/elsa_hitl/learn/transitions.py
+    - src/elsa_hitl/learn/validate/__init__.py
+    - src/elsa_hitl/learn/validate/actions.py
+    - src/elsa_hitl/learn/validate/bellman.py
+    - src/elsa_hitl/learn/validate/crossval.py
+    - src/elsa_hitl/learn/validate/failure.py
+    - src/elsa_hitl/learn/validate/improvement.py
+    - src/elsa_hitl/learn/validate/sensitivity.py
+    - src/elsa_hitl/learn/validate/settings.py
+    - src/elsa_hitl/nbclean.py
+    - src/elsa_hitl/paths.py
+    - src/elsa_hitl/rawdata/__init__.py
+    - src/elsa_hitl/rawdata/contract.py
+    - src/elsa_hitl/rawdata/csvfiles.py
+    - src/elsa_hitl/rawdata/read.py
+    - src/elsa_hitl/rawdata/validate.py
+    - src/elsa_hitl/rawdata/write.py
+    - src/elsa_hitl/resources/ankle_torque_quesada2016_falisse.csv
+    - src/elsa_hitl/resources/healthy_ankle_moreira2021_P1_1kmh.csv
+    - src/elsa_hitl/resources/references_moreira2021_P1.csv
+    - src/elsa_hitl/sim/ankle_model.py
+    - src/elsa_hitl/sim/ankle_phases.py
+    - src/elsa_hitl/sim/ankle_stance.py
+    - src/elsa_hitl/sim/block.py
+    - src/elsa_hitl/sim/cohort.py
+    - src/elsa_hitl/sim/config.py
+    - src/elsa_hitl/sim/cycles.py
+    - src/elsa_hitl/sim/participant.py
+    - src/elsa_hitl/sim/protocol.py
+    - src/elsa_hitl/sim/ratings.py
+    - src/elsa_hitl/sim/recording.py
+    - src/elsa_hitl/sim/truth.py
+    - src/elsa_hitl/stages/calibration.py
+    - src/elsa_hitl/stages/common.py
+    params:
+    - calibration
+    - closed_loop.cohort_seed
+    - closed_loop.seed
+    - closed_loop.deployment_exploration
+    - closed_loop.deployment_blocks
+    - default_opi
+    - clinic.resamples
+    - clinic.seed
+    - clinic.level
+    outs:
+    - data/calibration
+    - book/executed/19_calibration.ipynb
+    metrics:
+    - data/metrics/calibration.json:
+        cache: false
   clinic:
     cmd: mkdir -p book/executed data/metrics && papermill --log-level WARNING notebooks/17_clinic.ipynb
       book/executed/17_clinic.ipynb -p resamples ${clinic.resamples} -p seed ${clinic.seed} -p level ${clinic.level}
@@ -1102,10 +1202,12 @@ stages:
     - data/raw
     - data/references
     - data/transitions
+    - data/calibration
     - data/models/default_opi
     - src/elsa_hitl/clinic/__init__.py
     - src/elsa_hitl/clinic/advice.py
     - src/elsa_hitl/clinic/audit.py
+    - src/elsa_hitl/clinic/calibration.py
     - src/elsa_hitl/clinic/ensemble.py
     - src/elsa_hitl/clinic/session.py
     - src/elsa_hitl/device.py
@@ -1187,9 +1289,11 @@ stages:
       deps:
       - notebooks/18_participant.ipynb
       - ${item}
+      - data/calibration
       - src/elsa_hitl/clinic/__init__.py
       - src/elsa_hitl/clinic/advice.py
       - src/elsa_hitl/clinic/audit.py
+      - src/elsa_hitl/clinic/calibration.py
       - src/elsa_hitl/clinic/ensemble.py
       - src/elsa_hitl/clinic/session.py
       - src/elsa_hitl/device.py
@@ -1292,6 +1396,7 @@ stages:
     - book/executed/15_default_opi.ipynb
     - book/executed/16_deployment.ipynb
     - book/executed/17_clinic.ipynb
+    - book/executed/19_calibration.ipynb
     params:
     - ablations
     - participants

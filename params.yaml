@@ -135,8 +135,14 @@ closed_loop:                # the closed-loop study on the virtual cohort (stage
   workers: 2                # LocalCluster worker processes (0: in-process, no Dask)
   chunk: 30                 # (participant, seed) episodes per Dask task, walked in one batch
 
+calibration:                # stage calibration: the clinic's intervals against the virtual cohort's truth; its factors calibrate them (ensemble size, seed, level: the clinic section)
+  participants: 20          # members of the closed_loop cohort (its cohort_seed; member 0 is VP01), each walking the deployment protocol on closed_loop.seed's streams
+  seeds: 1                  # walked protocols per member
+  workers: 2                # processes (0: this one)
+  split_seed: 0             # the halves of the cohort of the out-of-sample check
+
 clinic:                     # elsa-hitl recommend / card: the deployed model's (default_opi) bootstrap ensemble
-  resamples: 100            # block-bootstrap refits of the default OPI (about 0.2 s each)
+  resamples: 30             # block-bootstrap refits of the default OPI and of its gamma = 0 reward model (the calibration's ensemble size)
   seed: 20240601
   level: 0.9                # coverage of the interval of each recommended parameter
   support_distance: 2.0     # warn when the next parameters lie farther than this (data spacings) from every walked block

@@ -34,4 +34,5 @@ sphinx:
     html_show_sphinx: false
     html_last_updated_fmt: ""
     nb_merge_streams: true
+    nb_render_markdown_format: myst   # Markdown outputs (display(Markdown(...))) get the book's MyST, math included
     suppress_warnings: ["mystnb.unknown_mime_type"]

@@ -60,6 +60,7 @@ parts:
   - caption: "For the clinic"
     chapters:
       - file: executed/17_clinic
+      - file: executed/19_calibration
   - caption: Participants
     chapters:
       - glob: executed/participants/*

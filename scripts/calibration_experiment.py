@@ -11,7 +11,8 @@ participant-bootstrap 95 % intervals; the coverage warning's hit rates; the scal
 the pipeline's reward against the truth's J; counts and wall times.
 
 Nothing is written unless --out is given (CSV tables there; --tables DIR prints the summary
-of such tables again without walking). No DVC stage depends on it.
+of such tables again without walking). No DVC stage depends on it: stage `calibration` runs
+the same library on the DAG's settings (params.yaml `calibration`), this script other sizes.
 Usage: python scripts/calibration_experiment.py [--participants N] [--resamples M]
        [--seeds S] [--workers W] [--out DIR | --tables DIR]
 """

@@ -3,11 +3,15 @@
 For every HTML page: it loads from file:// without any network request; every image decodes
 (non-zero natural width) and opens full size on click (it sits in a link); MathJax has typeset
 the math (no raw TeX delimiters left in the visible text); the console shows no errors and no
-script throws; no table cell reads NaN, nan, None or <NA>; no stray cell output (a stream, a
+script throws; no table cell reads NaN, nan, None or <NA>, no header is a snake_case key, no
+table is cut off at the page's width; no stray cell output (a stream, a
 stderr message or a bare text result) is rendered; every local link (a download, another
 page) resolves to a file of the book; and no two pages share a title. On the landing page both
 answers (what it recommends, whether it tunes) start within the first screen (the first
-paragraph of each section). Saves screenshots of the landing page and of one figure page.
+paragraph of each section); and in every SVG figure, no text renders below MIN_TEXT_PX CSS px
+at the size the page shows it (font size in the SVG x displayed width / the SVG's width; the
+book's figures keep their text as text, `svg.fonttype: none`) and no two text labels
+overprint each other. Saves screenshots of the landing page and of one figure page.
 
 Usage: python scripts/check_book.py [book/_build/html] [--screenshots DIR]
 Needs Chromium (Debian: apt-get install chromium) and the `playwright` package (pinned in
@@ -34,15 +38,83 @@ CHROMIUM_ARGS = [
     "--disable-component-update",
     "--no-first-run",
 ]
-TEX_LEFTOVERS = re.compile(r"\$\$|\\\(|\\\)|\\\[|\\\]|\\begin\{|\\frac\{|\\mathcal\{")
+TEX_LEFTOVERS = re.compile(
+    r"\$\$|\\\(|\\\)|\\\[|\\\]|\\begin\{|\\frac\{|\\mathcal\{|\$[^$\s][^$\n]{0,80}?[^$\s]\$"
+)
+"""TeX left in the visible text: display or inline delimiters (an untypeset $x_1$ too)."""
 FIGURE_PAGE = "executed/05_train.html"
 LANDING = "intro.html"
 FIRST_SCREEN = ("what-does-it-recommend", "does-it-tune")
 """Sections of the landing page whose first paragraph must start within the first screen."""
 MISSING_VALUE = re.compile(r"^\s*(nan|NaN|None|<NA>|NaT)\s*$")
+SNAKE_HEADER = re.compile(r"^[A-Za-z][A-Za-z0-9]*(?:_[A-Za-z0-9]+)+$")
+HEADER_NAMES = {
+    "d_plant",
+    "theta_trig",
+    "tau_lim",
+    "lambda_h",
+    "lambda_reg",
+    "R_a",
+    "S_aa",
+    "sdp_eps",
+}
+"""Thesis names a header may show as they are (the book extension's NAMES)."""
+TABLE_CUT = r"""() => Array.from(document.querySelectorAll('article table')).filter(t => {
+  let e = t.parentElement;
+  while (e && e.tagName !== 'ARTICLE') {
+    const o = getComputedStyle(e).overflowX;
+    if (o === 'auto' || o === 'scroll') return false;
+    e = e.parentElement;
+  }
+  const article = t.closest('article');
+  return article && t.getBoundingClientRect().right > article.getBoundingClientRect().right + 1;
+}).length"""
+"""Tables wider than the page's column with no sideways-scrolling container around them."""
 STRAY = ".cell_output .output.stream, .cell_output .output.stderr, .cell_output .output.text_plain"
 """Cell outputs that are not a result a reader should see (myst-nb's classes)."""
 VIEWPORT = {"width": 1280, "height": 900}
+MIN_TEXT_PX = 8.0
+"""Smallest text of a figure, in CSS px as shown (elsa_hitl.figures.style.MIN_TEXT_PX)."""
+SVG_TEXTS = r"""() => {
+  const svg = document.documentElement;
+  const vb = svg.viewBox && svg.viewBox.baseVal;
+  const width = vb && vb.width ? vb.width : svg.getBoundingClientRect().width;
+  const scale = svg.getBoundingClientRect().width / width;  // screen px per user unit here
+  const artists = new Map();  // a matplotlib Text is a <g id="text_N"> (mathtext: many <text>)
+  for (const t of svg.querySelectorAll('text')) {
+    const g = t.closest('g[id^="text_"]') || t;
+    if (!artists.has(g)) artists.set(g, []);
+    artists.get(g).push(t);
+  }
+  const out = [];
+  for (const [g, texts] of artists) {
+    // mathtext is a <text> of positioned <tspan> glyphs: measure the glyphs, not the
+    // whitespace between them (which the browser lays out from the text's origin)
+    const parts = texts.flatMap(t => {
+      const spans = Array.from(t.querySelectorAll('tspan'));
+      return spans.length ? spans : [t];
+    }).filter(e => e.textContent.trim());
+    const label = parts.map(e => e.textContent.trim()).join('');
+    if (!label) continue;
+    const sizes = parts.map(e => parseFloat(getComputedStyle(e).fontSize));
+    const size = Math.max(...sizes);  // the label's body size
+    const script = Math.min(...sizes);  // its sub- and superscripts (mathtext: x 0.7)
+    const tf = texts.map(t => t.getAttribute('transform') || '').join(' ')
+      + ' ' + (g.getAttribute('transform') || '');
+    const rot = [...tf.matchAll(/rotate\(([-\d.]+)/g)].map(m => parseFloat(m[1]));
+    const slanted = rot.some(a => Math.abs(a) % 90 > 0.5);
+    const rs = parts.map(e => e.getBoundingClientRect());
+    const box = [Math.min(...rs.map(r => r.left)), Math.min(...rs.map(r => r.top)),
+                 Math.max(...rs.map(r => r.right)), Math.max(...rs.map(r => r.bottom))];
+    out.push([label, size, slanted, ...box.map(v => v / scale), script]);
+  }
+  return [width, out];
+}"""
+"""In a standalone SVG: its width (user units) and, per text label, [text, body font size
+(user units), slanted, box in user units (4), smallest script size (user units)]."""
+SCRIPT_SCALE = 0.7
+"""Sub- and superscripts (mathtext draws them at 0.7 of the body size) may render down to
+SCRIPT_SCALE x MIN_TEXT_PX; a label's body text must reach MIN_TEXT_PX."""
 
 
 def chromium_path() -> str | None:
@@ -71,7 +143,72 @@ def pages_of(html_dir: Path) -> list[Path]:
     return sorted(p for p in html_dir.rglob("*.html") if "_static" not in p.parts)
 
 
-def check_page(page: Any, path: Path, html_dir: Path) -> PageReport:
+@dataclass
+class SvgText:
+    width: float
+    labels: list[tuple[str, float, bool, float, float, float, float, float]]
+
+
+def svg_texts(context: Any, svg: Path, cache: dict[Path, SvgText]) -> SvgText:
+    """The text labels of one SVG file, opened on its own (measured once per file)."""
+    if svg not in cache:
+        page = context.new_page()
+        page.goto(svg.as_uri(), wait_until="load")
+        width, labels = page.evaluate(SVG_TEXTS)
+        page.close()
+        cache[svg] = SvgText(float(width), [tuple(x) for x in labels])
+    return cache[svg]
+
+
+def overlapping(
+    labels: list[tuple[str, float, bool, float, float, float, float, float]], tol: float
+) -> Any:
+    """Pairs of upright labels whose boxes overlap by more than tol in both directions."""
+    upright = [x for x in labels if not x[2]]
+    for i, a in enumerate(upright):
+        for b in upright[i + 1 :]:
+            w = min(a[5], b[5]) - max(a[3], b[3])
+            h = min(a[6], b[6]) - max(a[4], b[4])
+            if w > tol and h > tol:
+                yield a[0], b[0]
+
+
+def figure_text_problems(page: Any, path: Path, cache: dict[Path, SvgText]) -> list[str]:
+    """Text below MIN_TEXT_PX as shown, and overprinting labels, in the page's SVG figures."""
+    shown = page.evaluate(
+        "() => Array.from(document.images).filter(i => /\\.svg([?#].*)?$/i"
+        ".test(i.getAttribute('src') || '')).map(i => [i.getAttribute('src'),"
+        " i.getBoundingClientRect().width])"
+    )
+    problems = []
+    for src, width in shown:
+        target = local_target(path, src)
+        if target is None or not target.is_file() or width <= 0:
+            continue
+        found = svg_texts(page.context, target, cache)
+        if not found.labels or found.width <= 0:
+            continue
+        factor = width / found.width  # CSS px per SVG user unit on this page
+        label, size = min(((x[0], x[1]) for x in found.labels), key=lambda x: x[1])
+        if size * factor < MIN_TEXT_PX:
+            problems.append(
+                f"text renders at {size * factor:.1f} px (< {MIN_TEXT_PX:g}) in {src}: "
+                f"{label[:40]!r}"
+            )
+        label, script = min(((x[0], x[7]) for x in found.labels), key=lambda x: x[1])
+        if script * factor < SCRIPT_SCALE * MIN_TEXT_PX:
+            problems.append(
+                f"sub/superscript renders at {script * factor:.1f} px "
+                f"(< {SCRIPT_SCALE * MIN_TEXT_PX:g}) in {src}: {label[:40]!r}"
+            )
+        for a, b in overlapping(found.labels, tol=1.0 / factor):
+            problems.append(f"text labels overlap in {src}: {a[:40]!r} and {b[:40]!r}")
+    return problems
+
+
+def check_page(
+    page: Any, path: Path, html_dir: Path, svg_cache: dict[Path, SvgText] | None = None
+) -> PageReport:
     report = PageReport(str(path.relative_to(html_dir)))
     errors: list[str] = []
     page.on(
@@ -112,10 +249,20 @@ def check_page(page: Any, path: Path, html_dir: Path) -> PageReport:
     missing = [c for c in cells if MISSING_VALUE.match(c)]
     if missing:
         report.problems.append(f"{len(missing)} table cell(s) read {missing[0].strip()!r}")
+    headers = page.evaluate(
+        "() => Array.from(document.querySelectorAll('th')).map(c => c.innerText.trim())"
+    )
+    snake = sorted({h for h in headers if SNAKE_HEADER.match(h) and h not in HEADER_NAMES})
+    if snake:
+        report.problems.append(f"table header(s) in snake_case: {', '.join(snake[:5])}")
+    cut = page.evaluate(TABLE_CUT)
+    if cut:
+        report.problems.append(f"{cut} table(s) cut off at the page's width (no scrolling)")
     stray = page.evaluate(
         f"() => Array.from(document.querySelectorAll({STRAY!r})).map(o => o.innerText)"
     )
     report.problems += [f"stray cell output: {text.strip()[:80]!r}" for text in stray]
+    report.problems += figure_text_problems(page, path, {} if svg_cache is None else svg_cache)
     hrefs = page.evaluate(
         "() => Array.from(document.querySelectorAll('a[href]')).map(a => a.getAttribute('href'))"
     )
@@ -179,9 +326,10 @@ def check_book(html_dir: Path, screenshots: Path | None = None) -> list[PageRepo
                 route.abort()  # the book must work offline: any other request fails the page
 
         context.route("**/*", offline)
+        svg_cache: dict[Path, SvgText] = {}
         for path in pages_of(html_dir):
             page = context.new_page()
-            reports.append(check_page(page, path, html_dir))
+            reports.append(check_page(page, path, html_dir, svg_cache))
             page.close()
         duplicate_titles(reports)
         if screenshots is not None:

@@ -94,3 +94,23 @@ def test_the_first_section_title_is_replaced_only_for_pages_with_a_toc_title():
     doc = _doctree("Own title\n=========\n\ntext\n")
     ext._retitle(app, doc)
     assert [t.astext() for t in doc.findall(nodes.title)] == ["Own title"]
+
+
+def test_snake_case_headers_read_as_words_and_tables_scroll():
+    assert ext.readable_header("final_regret_median") == "final regret (median)"
+    assert ext.readable_header("speed_kmh") == "speed [km/h]"
+    assert ext.readable_header("blocks_to_threshold_hi") == "blocks to threshold (interval high)"
+    assert ext.readable_header("n_valid") == "number of valid"
+    assert ext.readable_header("J_star") == "J*"
+    assert ext.readable_header("saturation_theta_trig") == "saturation theta_trig"
+    for name in ("d_plant", "tau_lim", "S11", "mean RMSE", "p"):  # names and words stay
+        assert ext.readable_header(name) == name
+    body = (
+        '<p>x</p><table border="1" class="dataframe"><thead><tr><th>p_value</th>'
+        "<th>tau_lim</th></tr></thead><tbody><tr><td>a_b</td><td>1</td></tr></tbody></table>"
+        "<table><tr><th>other_table</th></tr></table>"
+    )
+    out = ext.readable_tables(body)
+    assert '<div class="elsa-table-scroll" style="overflow-x: auto"><table border="1"' in out
+    assert "<th>p-value</th><th>tau_lim</th>" in out and "<td>a_b</td>" in out  # cells kept
+    assert "<table><tr><th>other_table</th></tr></table>" in out  # not a data frame: as it was

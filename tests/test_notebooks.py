@@ -18,7 +18,7 @@ STAGE_OF = {
     "02_extract_features": "extract_features",
     "03_build_references": "build_references",
     "04_build_transitions": "build_transitions",
-    "05_train": "train",
+    "05_train": ("train", "report.band_from_iteration"),
     "06_validate": "validate",
     "07_ablation": ("ablations", "validate"),
     "08_retain": ("retain", "validate"),
@@ -46,8 +46,22 @@ STAGE_OF = {
         "validate",
         "clinic",
     ),
+    "19_calibration": (
+        "calibration",
+        "closed_loop.cohort_seed",
+        "closed_loop.deployment_exploration",
+        "closed_loop.deployment_blocks",
+        "default_opi",
+        "clinic.resamples",
+        "clinic.level",
+    ),
 }
 """The params.yaml section(s) each notebook's parameters cell mirrors ("section.key": one key)."""
+RENAMED = {
+    "18_participant": {"validate_seed": "validate.seed"},
+    "19_calibration": {"walk_seed": "closed_loop.seed", "ensemble_seed": "clinic.seed"},
+}
+"""Parameters named otherwise than their params.yaml key, where two sections share a key."""
 
 
 def code_cells(path):
@@ -80,11 +94,11 @@ def test_parameters_cell_mirrors_params_yaml(path):
     found.pop("strategy", None) if path.stem == "11_closed_loop" else None
     if path.stem == "07_ablation":  # one stage per axis: the axis, then every axis's values
         assert found.pop("axis") in all_params["ablations"]
-    if path.stem == "18_participant":  # one stage per participant; validate's seed renamed
+    if path.stem == "18_participant":  # one stage per participant
         assert all_params["participants"][found.pop("participant_id")] == found.pop("folder")
-        params.update(seed=all_params["clinic"]["seed"])  # the clinic's (ensemble) seed
-        found = {k: v for k, v in found.items() if k != "validate_seed"}
-        assert parameters_of(path)["validate_seed"] == all_params["validate"]["seed"]
+    for name, dotted in RENAMED.get(path.stem, {}).items():
+        section, _, key = dotted.partition(".")
+        assert found.pop(name) == all_params[section][key], name
     assert found == params
 
 

@@ -39,9 +39,35 @@ SMALL_STUDY = {
 """The closed-loop study of the DAG test: 3 participants x 1 seed x 20 blocks (the default study
 runs under `make all`; its committed metrics are not compared here)."""
 
+SMALL_CALIBRATION = {"participants": 4}
+"""The calibration of the DAG test: 4 cohort members on the small study's protocol."""
+
 CLOSED_LOOP_METRICS = "data/metrics/closed_loop.json"
-STUDY_METRICS = (CLOSED_LOOP_METRICS, "data/metrics/deployment.json")
-"""Metrics of the closed-loop studies: the DAG test runs a smaller study than the committed one."""
+STUDY_METRICS = (
+    CLOSED_LOOP_METRICS,
+    "data/metrics/deployment.json",
+    "data/metrics/calibration.json",
+)
+"""Metrics of the closed-loop studies and of the calibration on their protocol: the DAG test
+runs smaller ones than the committed run."""
+CALIBRATED = ("data/metrics/clinic.json", "data/metrics/participants/VP01.json")
+"""Records whose intervals carry the calibration's factors: compared without them."""
+
+
+def uncalibrated(record):
+    """A recommendation record (or a structure holding some) without what the calibration's
+    factors set: the parameters' intervals, the reward's interval, the factors themselves."""
+    if isinstance(record, dict):
+        out = {}
+        for key, value in record.items():
+            if key in ("interval", "interval_calibration"):
+                continue
+            out[key] = uncalibrated(value)
+        return out
+    if isinstance(record, list):
+        return [uncalibrated(v) for v in record]
+    return record
+
 
 SKIP = ("data/", "book/executed/", "book/_build/", ".dvc/", "dvc.lock", ".dvcignore")
 """Stage outputs and DVC state: the scratch copy starts like a fresh clone before `dvc init`."""
@@ -76,6 +102,7 @@ def project(tmp_path_factory):
         shutil.copy(ROOT / name, dst)
     params = yaml.safe_load((proj / "params.yaml").read_text())
     params["closed_loop"].update(SMALL_STUDY)
+    params["calibration"].update(SMALL_CALIBRATION)
     (proj / "params.yaml").write_text(yaml.safe_dump(params, sort_keys=False))
     env = dict(os.environ)
     env["ELSA_HITL_ROOT"] = str(proj)
@@ -114,6 +141,8 @@ def test_repro_builds_the_book(project):
         "deployment",
         "compare",
         "diagnosis",
+        "calibration",
+        "clinic",
         "book",
     ):
         assert f"Running stage '{stage}'" in first
@@ -312,6 +341,11 @@ def test_tracked_outputs_equal_the_committed_files(project):
         elif Path(name).name.startswith("baseline"):
             assert ours == committed, f"{name} differs from the committed file"
         else:
+            if name in CALIBRATED:  # the small calibration's factors widen other intervals
+                ours, committed = (
+                    json.dumps(uncalibrated(json.loads(t)), sort_keys=True)
+                    for t in (ours, committed)
+                )
             a, b = _numbers(ours), _numbers(committed)
             assert len(a) == len(b), f"{name}: different shape from the committed file"
             assert a == pytest.approx(b, rel=2e-2, abs=1e-5), f"{name} moved beyond 2 %"

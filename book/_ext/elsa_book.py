@@ -12,6 +12,11 @@
   its downloads: the stage's metric files (`metrics`, and the uncached `outs` under
   data/metrics/ in dvc.yaml, copied into the HTML tree, so the links work offline) and the
   page's figures.
+- Tables read as tables: a data frame's snake_case column and index headers
+  (`final_regret_median`) are shown in words (`final regret (median)`; the three tuned
+  parameters keep their names), and every data frame sits in a container that scrolls
+  sideways instead of being cut off at the page's width. The notebooks and the downloads keep
+  the stage's own keys.
 """
 
 from __future__ import annotations
@@ -30,6 +35,69 @@ DASK_LOG = re.compile(r"^\d{4}-\d\d-\d\d \d\d:\d\d:\d\d,\d+ - distributed\.\S+ -
 DOWNLOADS = "downloads"
 """Folder of the HTML tree that holds the copied metric files."""
 IMG = re.compile(r"<img\b[^>]*\bsrc=\"([^\"]+)\"[^>]*>")
+TABLE = re.compile(r"<table\b[^>]*class=\"[^\"]*dataframe[^\"]*\"[^>]*>.*?</table>", re.S)
+HEADER = re.compile(r"(<th\b[^>]*>)([^<]*)(</th>)")
+SNAKE = re.compile(r"[A-Za-z][A-Za-z0-9]*(?:_[A-Za-z0-9]+)+")
+"""A header that is an identifier: words joined by underscores."""
+NAMES = ("d_plant", "theta_trig", "tau_lim", "lambda_h", "lambda_reg", "R_a", "S_aa", "sdp_eps")
+"""Names of the thesis (its parameters and symbols) that keep their underscore."""
+SUFFIXES = {
+    "mean": "(mean)",
+    "median": "(median)",
+    "lo": "(interval low)",
+    "hi": "(interval high)",
+    "sd": "(sd)",
+    "star": "*",
+    "kmh": "[km/h]",
+    "kg": "[kg]",
+    "s": "[s]",
+    "pct": "[%]",
+}
+"""Trailing words read as a qualifier or a unit."""
+
+
+def readable_header(name: str) -> str:
+    """`final_regret_median` -> `final regret (median)`, `speed_kmh` -> `speed [km/h]`,
+    `a_d_plant` -> `a d_plant`, `J_star` -> `J*`; anything that is not snake_case (or is one
+    of NAMES) unchanged."""
+    if not SNAKE.fullmatch(name) or name in NAMES:
+        return name
+    keep = {n.replace("_", "\0"): n for n in NAMES}
+    text = name
+    for joined, original in ((n, n.replace("_", "\0")) for n in NAMES):
+        text = re.sub(rf"(?<![A-Za-z0-9]){re.escape(joined)}(?![A-Za-z0-9])", original, text)
+    words = text.split("_")
+    tail = []
+    while len(words) > 1 and words[-1] in SUFFIXES:
+        tail.insert(0, SUFFIXES[words.pop()])
+    if words[0] == "n" and len(words) > 1:
+        words[0] = "number of"
+    if words == ["p", "value"]:
+        words = ["p-value"]
+    out = " ".join(words)
+    for t in tail:
+        out = out + t if t == "*" else f"{out} {t}"
+    for joined, original in keep.items():
+        out = out.replace(joined, original)
+    return out
+
+
+def readable_tables(body: str) -> str:
+    """Every data-frame table of a page in a sideways-scrolling container, its snake_case
+    headers in words (`readable_header`)."""
+
+    def table(match: re.Match[str]) -> str:
+        text = HEADER.sub(
+            lambda h: (
+                h.group(1)
+                + html.escape(readable_header(html.unescape(h.group(2).strip())))
+                + h.group(3)
+            ),
+            match.group(0),
+        )
+        return f'<div class="elsa-table-scroll" style="overflow-x: auto">{text}</div>'
+
+    return TABLE.sub(table, body)
 
 
 def _script_key(js: Any) -> tuple[str, tuple[tuple[str, str], ...]]:
@@ -146,12 +214,14 @@ def _figure_links(body: str) -> tuple[str, list[str]]:
     return IMG.sub(wrap, body), sources
 
 
-def _page(app: Any, pagename: str, templatename: str, context: dict[str, Any], doctree: Any) -> None:
+def _page(
+    app: Any, pagename: str, templatename: str, context: dict[str, Any], doctree: Any
+) -> None:
     _drop_repeated_scripts(context)
     body = context.get("body")
     if not isinstance(body, str) or doctree is None:
         return
-    body, figures = _figure_links(body)
+    body, figures = _figure_links(readable_tables(body))
     files = app.config.elsa_downloads.get(pagename, [])
     if files or (figures and pagename in app.config.elsa_downloads):
         up = "../" * pagename.count("/")
@@ -160,7 +230,8 @@ def _page(app: Any, pagename: str, templatename: str, context: dict[str, Any], d
             for f in files
         ]
         items += [
-            f'<li><a href="{html.escape(src)}" download>Figure {i} (PNG)</a></li>'
+            f'<li><a href="{html.escape(src)}" download>Figure {i} '
+            f"({Path(src).suffix.lstrip('.').upper() or 'image'})</a></li>"
             for i, src in enumerate(figures, 1)
         ]
         body += (

@@ -145,3 +145,26 @@ def test_run_level_verdicts_test_the_magnitude_and_can_be_not_testable():
     row = next(r for r in rows if r["quantity"].startswith("the retained configuration relaxes"))
     assert row["finding holds here"] == "not testable here"
     assert summary(rows)["undecided"] >= 1
+
+
+def test_the_band_verdict_needs_two_bands_and_a_real_narrowing():
+    """ "More transitions narrow the band" is not testable when a run was still contracting at
+    its iteration limit (no band), and holds only for a narrowing of NARROWED or more."""
+    import dataclasses
+
+    from elsa_hitl.campaign.report_findings import NARROWED
+
+    thesis = thesis_as_run()
+    # from i = 2: the small run's band [3.82, 13.5] (width 9.68), all transitions' [3.35, 7.0]
+    # (width 3.65): narrower by 62 %; then a band only 27 % narrower
+    test = next(t for _, _, t in FINDINGS if t.__name__ == "_f_band_narrows")
+    assert test(thesis, 2)[2] is True
+    barely = hist([10.0, 3.82, 13.5 - 0.9 * NARROWED * 9.68], best=1, stop_rule="plateau")
+    assert test(dataclasses.replace(thesis, history=barely), 2)[2] is False
+    contracting = hist([10.0, 5.0, 4.0, 3.0], best=3, stop_rule="max_iterations")
+    verdict = test(dataclasses.replace(thesis, history=contracting), 2)
+    assert verdict[2] is None and "max_iterations" in verdict[1]
+    from elsa_hitl.campaign.report_numbers import TEXT_NUMBERS
+
+    b3 = next(t for t in TEXT_NUMBERS if t.quantity.startswith("band with all"))
+    assert b3.ours(dataclasses.replace(thesis, history=contracting), 2).startswith("no band")

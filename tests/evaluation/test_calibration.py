@@ -329,3 +329,47 @@ def test_summary_calibrates_on_the_other_half(fake_run):
     assert np.isfinite(cal["factor_a"]) and np.isfinite(cal["factor_b"])
     warned = table.loc[("coverage warning fires", "outside: 5% beyond", "hit rate")]
     assert warned["rate"] == 1.0 and warned["total"] == 9
+
+
+def _summary_row(quantity, subset, kind, rate, lo=None, hi=None):
+    return {
+        "quantity": quantity,
+        "subset": subset,
+        "kind": kind,
+        "rate": rate,
+        "cluster_lo": rate - 0.02 if lo is None else lo,
+        "cluster_hi": rate + 0.02 if hi is None else hi,
+    }
+
+
+def test_acceptance_tests_each_target_on_its_band():
+    from elsa_hitl.evaluation.calibration import acceptance
+
+    rows = [
+        _summary_row("d_plant", "all queries", "calibrated", 0.93),
+        _summary_row("theta_trig", "all queries", "calibrated", 0.96),  # above the band
+        _summary_row("tau_lim", "all queries", "calibrated", 0.85),  # on its edge
+        _summary_row("joint (3 parameters)", "all queries", "calibrated jointly", 0.90),
+        _summary_row("next-block objective", "J on the pipeline's scales", "calibrated", 0.80),
+        _summary_row("coverage warning fires", "outside: 1% beyond", "hit rate", 0.89),
+        _summary_row("coverage warning fires", "outside: 25% beyond", "hit rate", 1.0),
+        _summary_row("coverage warning fires", "inside: convex mixture", "hit rate", 0.0),
+        _summary_row("coverage warning fires", "inside: next to a vertex", "hit rate", 0.11),
+        _summary_row(
+            "coverage warning fires", "held-out block (same participant)", "hit rate", 0.2
+        ),
+    ]
+    table = acceptance(pd.DataFrame(rows)).set_index("claim")["holds"]
+    assert len(table) == 8  # the held-out blocks have no known side, the joint row no target
+    assert table.to_dict() == {
+        "d_plant: interval covers the truth's best step": True,
+        "theta_trig: interval covers the truth's best step": False,
+        "tau_lim: interval covers the truth's best step": True,
+        "next-block reward: interval covers the noise-free objective": False,
+        "warning fires, outside: 1% beyond": False,
+        "warning fires, outside: 25% beyond": True,
+        "warning fires, inside: convex mixture": True,
+        "warning fires, inside: next to a vertex": False,
+    }
+    with pytest.raises(ValueError, match="no row 'd_plant'"):
+        acceptance(pd.DataFrame(rows[1:]))

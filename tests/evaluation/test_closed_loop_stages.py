@@ -95,7 +95,12 @@ def test_compare_reads_every_run_and_states_a_headline(project: Path) -> None:
 def test_dataset_size_stage_and_learning_curve(project: Path) -> None:
     curve = pd.read_csv(project / "data" / "closed_loop" / "dataset_size" / "curve.csv")
     assert list(curve["K"]) == [5, 8]
-    assert isinstance(fig_learning_curve(curve, 2), Figure)
+    fig = fig_learning_curve(curve, 2)
+    assert isinstance(fig, Figure)
+    fig.canvas.draw()  # within a decade a log axis labels its minor ticks unless told not to
+    for ax in fig.axes:
+        assert [t.get_text() for t in ax.get_xticklabels()] == ["5", "8"]
+        assert not [t.get_text() for t in ax.get_xticklabels(minor=True) if t.get_text()]
 
 
 def test_cohort_figure_from_tables() -> None:

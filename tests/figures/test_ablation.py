@@ -72,7 +72,13 @@ def test_fig_saturation_by_config_bars_are_the_metrics():
         expected.append(100 * m["saturated_at_least_one"])
         assert np.allclose([b.get_height() for b in bars], expected)
     names = [t.get_text() for t in ax.get_legend().get_texts()]
-    assert names == [c.name for c in run.configurations]
+    # our configurations with the thesis's names beside them (config keys unchanged)
+    assert names == [
+        "baseline",
+        "$R_a$ = (1,1,5), thesis Ra_tau5",
+        "$R_a$ = (1,5,5), thesis Ra_tau5_theta5",
+    ]
+    assert [c.name for c in run.configurations][1] == "R_a_per_dim_scale=1,1,5"
 
 
 def test_fig_sensitivity_cdfs_one_log_cdf_per_configuration():
@@ -125,7 +131,7 @@ def test_fig_s_differences_are_variant_minus_baseline_on_one_scale():
     for ax, d, v in zip(panels, diffs, run.variants, strict=True):
         assert np.allclose(ax.images[0].get_array(), d)
         assert ax.images[0].get_clim() == (-lim, lim)
-        assert ax.get_title() == f"{v.name} - baseline"
+        assert ax.get_title() == f"{run.axis.figure_label(v.value)}\nminus baseline"
     assert fig.get_suptitle() == "Figure E.1"
 
 
@@ -182,7 +188,8 @@ def test_fig_regulariser_share_is_sse_against_lambda_times_s_squared():
         assert f.get_height() == pytest.approx(100 * sse / (sse + reg))
         assert r.get_y() == pytest.approx(f.get_height())
         assert f.get_height() + r.get_height() == pytest.approx(100.0)
-    assert [t.get_text() for t in ax.get_xticklabels()] == ["0.001", "1.0", "10.0"]
+    assert [t.get_text() for t in ax.get_xticklabels()] == ["0.001", "1", "10"]
+    assert ax.get_xlabel() == r"$\lambda_{reg}$"
 
 
 def test_fig_histories_one_log_line_per_configuration_and_its_best():
@@ -208,9 +215,9 @@ def test_fig_8_6_bars_are_the_effects():
     bars = ax.containers[0]
     assert [b.get_width() for b in bars] == [-12.5, 4.0, 0.0]
     assert [t.get_text() for t in ax.get_yticklabels()] == [
-        "gamma = 0.95",
-        "lambda_h = 1",
-        "alpha = 0",
+        r"$\gamma$ = 0.95",
+        r"$\lambda_h$ = 1",
+        r"$\alpha$ = 0",
     ]
     green, orange = _rgb("#1b9e77"), _rgb("#d95f02")
     assert [tuple(b.get_facecolor()[:3]) for b in bars] == [green, orange, orange]

@@ -10,6 +10,7 @@ from matplotlib.figure import Figure
 
 from elsa_hitl.device import TABLE_5_2, TUNED_PARAMETERS
 from elsa_hitl.figures import acquire
+from elsa_hitl.figures.style import PARAM_MATH
 from tests.figures.handmade import block_table, protocol_blocks, raw_session
 
 
@@ -32,7 +33,7 @@ def test_fig_protocol_plots_every_block_and_the_bounds():
         assert np.allclose(_xy(step), np.column_stack([k, blocks[name]]))
         assert np.allclose(_xy(dots), np.column_stack([k, blocks[name]]))
         assert sorted(b.get_ydata()[0] for b in bounds) == [lo, hi]
-        assert name in ax.get_ylabel()
+        assert PARAM_MATH[name] in ax.get_ylabel()
     comfort, assistance = axes[3].lines
     assert np.allclose(comfort.get_ydata(), blocks["comfort"])
     assert np.allclose(assistance.get_ydata(), blocks["assistance"])
@@ -54,7 +55,8 @@ def test_fig_block_telemetry_shows_the_window_and_shades_stance_phases():
     assert len(spans) == 6
     assert np.allclose(sorted(p.get_x() for p in spans), [1.01, 1.21, 1.41, 2.01, 2.21, 2.41])
     assert np.allclose([p.get_width() for p in spans], 0.2)
-    assert len(ax_a.get_legend().get_texts()) == 3
+    (legend,) = fig.legends  # above the panels, over no data
+    assert len(legend.get_texts()) == 3
 
 
 def test_normalised_cycles_known_shapes():
@@ -107,7 +109,7 @@ def test_fig_against_healthy_draws_each_cycle_coloured_by_tau_lim_and_the_health
         assert np.allclose(ax_a.lines[i].get_color(), cmap((tau[i] - 10) / 50))
     assert np.allclose(ax_a.lines[3].get_ydata(), healthy["angle_deg_mean"])
     assert np.allclose(ax_t.lines[3].get_ydata(), healthy["moment_nm_per_kg_mean"])
-    assert "tau_lim" in cbar.get_ylabel()
+    assert PARAM_MATH["tau_lim"] in cbar.get_ylabel()
 
 
 def test_fig_effects_plots_block_means_against_their_parameter_with_r():
@@ -133,7 +135,8 @@ def test_fig_ratings_histogram_counts_the_ratings():
     blocks = protocol_blocks(12, seed=5)
     blocks.loc[3, "comfort"] = np.nan  # not rated: not counted
     fig = acquire.fig_ratings(blocks)
-    ax_h, ax_s = fig.axes
+    ax_h, ax_s, cbar = fig.axes  # the colour of the points has its colourbar
+    assert PARAM_MATH["tau_lim"] in cbar.get_ylabel()
     heights = np.array([p.get_height() for p in ax_h.patches])
     assert heights.size == 22  # 11 bins per rating
     comfort = np.bincount(blocks["comfort"].dropna().astype(int), minlength=11)
@@ -169,7 +172,10 @@ def test_fig_against_prosthesis_draws_the_band_means():
     assert np.allclose(ax.lines[3].get_ydata(), torque[:2].mean(axis=0))
     assert np.allclose(ax.lines[4].get_ydata(), torque[2:].mean(axis=0))
     labels = [t.get_text() for t in ax.get_legend().get_texts()]
-    assert labels[-2:] == ["simulated, tau_lim 10-25 N m", "simulated, tau_lim 55-60 N m"]
+    assert labels[-2:] == [
+        r"simulated, $\tau_{lim}$ 10-25 N m",
+        r"simulated, $\tau_{lim}$ 55-60 N m",
+    ]
 
 
 @pytest.mark.parametrize("n_blocks", [1, 3])

@@ -33,3 +33,7 @@ def test_ensemble_figure_and_card(mini_project):
     page = session_card(session, advice, {"model_sha256": "abc123"})
     assert page.startswith("<!DOCTYPE html>") and page.count("<svg") == 1
     assert "abc123" in page and f"{advice.next_parameters[2]:.3g}" in page
+    # the interval says where it comes from, and the predicted reward is on the card
+    assert "raw quantiles of the bootstrap ensemble (not calibrated)" in page
+    _, nxt, lo, hi = advice.reward
+    assert f"{nxt:+.3g} (90% interval {lo:+.3g} to {hi:+.3g})" in page

@@ -68,7 +68,8 @@ def test_fig_5_1_marks_the_four_events_and_plots_the_cycle():
     assert notes == dict(zip(["HS", "MPA", "PO start", "PO end"], events, strict=True))
     title = fig.get_suptitle()
     assert title.startswith("Figure 5.1")
-    assert "block 2, cycle 1" in title and "f1 = -4.2 deg" in title and "f5 = 48 N m" in title
+    assert "block 2, cycle 1" in title and "$f_1$ = -4.2 deg" in title
+    assert "$f_5$ = 48 N m" in title
 
 
 def _cycles_table():
@@ -96,7 +97,7 @@ def test_fig_feature_distributions_medians_are_the_valid_cycles():
             ln.get_ydata()[0] for ln in ax.lines if ln.get_color() == SIM_COLOR
         ]  # medianprops colour; the invalid cycles (at 1000) would move them
         assert np.allclose(medians, valid.groupby("block")[f].median().to_numpy())
-        assert f in ax.get_ylabel()
+        assert f"${f[0]}_{f[1:]}$" in ax.get_ylabel()
 
 
 def _blocks(n=8):

@@ -9,6 +9,7 @@ from matplotlib.figure import Figure
 
 from elsa_hitl.device import TABLE_5_2, TUNED_PARAMETERS
 from elsa_hitl.figures import opi
+from elsa_hitl.figures.style import PARAM_MATH
 from elsa_hitl.learn.config import OPIConfig
 from elsa_hitl.learn.opi import History
 from tests.figures.conftest import render
@@ -48,24 +49,30 @@ def test_fig_8_1_plots_the_history_on_a_log_axis_with_best_and_stop():
     assert ax.lines[1].get_xydata().tolist() == [[5.0, 0.03]]  # S_best, 1-based
     assert _vlines(ax) == [8.0]
     legend = " ".join(t.get_text() for t in ax.get_legend().get_texts())
-    assert "i = 5" in legend and "plateau at i = 8" in legend
+    assert "$i$ = 5" in legend and "plateau at $i$ = 8" in legend
 
 
 def test_fig_b_1_phases_and_band():
     h = _history(DELTA, best=4)
-    fig = opi.fig_b_1(h, tol=1e-3)
+    fig = opi.fig_b_1(h, tol=1e-3, band_from=4)
     (ax,) = fig.axes
     assert ax.get_title().startswith("Figure B.1")
     assert ax.get_yscale() == "log"
-    # band level: median of the last third (3 values: 0.04, 0.03, 0.035) = 0.035; phase 2
-    # starts at the first iterate <= 2 x 0.035 = 0.07: i = 4 (0.05); band [0.03, 0.05]
-    assert "band [0.03, 0.05]" in ax.get_title()
+    # the band from i = 4 on, as the report measures it: [0.03, 0.05]
+    assert "band [0.03, 0.05] from $i$ = 4" in ax.get_title()
     phase1, phase2, band = ax.patches
     assert np.isclose(phase1.get_x() + phase1.get_width(), 3.5)
     assert np.isclose(phase2.get_x(), 3.5) and np.isclose(phase2.get_x() + phase2.get_width(), 8.5)
     assert np.isclose(band.get_y(), 0.03) and np.isclose(band.get_y() + band.get_height(), 0.05)
     assert 1e-3 in _hlines(ax)
     assert np.allclose(ax.lines[0].get_ydata(), DELTA)
+
+
+def test_fig_b_1_draws_no_phases_for_a_run_still_contracting():
+    h = _history([5.0, 1.0, 0.2, 0.05, 0.02], best=4, rule="max_iterations")
+    (ax,) = opi.fig_b_1(h, tol=1e-3, band_from=2).axes
+    assert not ax.patches
+    assert "no residual band: stop max_iterations at $i$ = 5" in ax.get_title()
 
 
 def test_fig_8_2_histogram_is_a_density_with_the_fitted_gaussian():
@@ -82,7 +89,7 @@ def test_fig_8_2_histogram_is_a_density_with_the_fitted_gaussian():
     peak = 1 / (e.std() * np.sqrt(2 * np.pi))
     assert y.max() == pytest.approx(peak, rel=1e-3)
     rmse = np.sqrt(np.mean(e**2))
-    assert ax.get_title() == f"Figure 8.2 - Bellman residuals at S_best, RMSE = {rmse:.3f}"
+    assert ax.get_title() == f"Figure 8.2 - Bellman residuals at $S_{{best}}$, RMSE = {rmse:.3f}"
     assert "4,000 pseudo-transitions" in [t.get_text() for t in ax.get_legend().get_texts()]
 
 
@@ -107,7 +114,8 @@ def test_fig_8_3_shows_S_with_block_separators_and_values():
     assert ax.texts[12].get_text() == f"{S[1, 2]:.2f}"
     assert sorted(set(_vlines(ax))) == [0.5, 6.5]  # after the bias, after the states
     assert sorted(set(_hlines(ax))) == [0.5, 6.5]
-    assert [t.get_text() for t in ax.get_xticklabels()] == opi.mu_labels(OPIConfig())
+    assert [t.get_text() for t in ax.get_xticklabels()] == opi.mu_tex_labels(OPIConfig())
+    assert opi.mu_tex_labels(OPIConfig())[:2] == ["$1$", "$x_1$"]
 
 
 def test_fig_b_2_compares_the_two_histories():
@@ -118,8 +126,8 @@ def test_fig_b_2_compares_the_two_histories():
     assert np.allclose(ax.lines[0].get_ydata(), [3, 1, 0.5])
     assert np.allclose(ax.lines[1].get_ydata(), DELTA)
     labels = [t.get_text() for t in ax.get_legend().get_texts()]
-    assert labels[0].startswith("12 real transitions") and "i = 3" in labels[0]
-    assert labels[1].startswith("52 real transitions") and "i = 5" in labels[1]
+    assert labels[0].startswith("12 real transitions") and "$i$ = 3" in labels[0]
+    assert labels[1].startswith("52 real transitions") and "$i$ = 5" in labels[1]
 
 
 def test_fig_8_4_stacks_lower_and_upper_saturation():
@@ -164,7 +172,7 @@ def test_fig_action_coverage_normalises_by_the_half_range():
     for i, ax in enumerate(fig.axes):
         x, y = ax.lines[0].get_xydata().T
         assert np.allclose(x, p[:, i]) and np.allclose(y, a[:, i] / TABLE_5_2.half_range[i])
-        assert TUNED_PARAMETERS[i] in ax.get_xlabel()
+        assert PARAM_MATH[TUNED_PARAMETERS[i]] in ax.get_xlabel()
 
 
 def test_fig_state_distributions_counts_every_state():

@@ -134,7 +134,7 @@ def test_checks_table_shape_and_columns():
     assert list(table.columns) == ["quantity", "target", "this run", "within"]
     assert table["quantity"].tolist() == ["a", "b", "c"]
     assert table["target"].tolist() == ["0-1", "0-1", ">= 6"]
-    assert table["this run"].tolist() == [0.123, 1.5, 6.0]
+    assert table["this run"].tolist() == ["0.123", "1.5", "6"]  # 3 significant digits
     assert table["within"].tolist() == ["yes", "NO", "yes"]
     assert checks_table([]).shape[0] == 0
 
@@ -201,9 +201,9 @@ def test_prosthesis_shape_checks_known_landmarks():
     checks = prosthesis_shape_checks(cycles, np.array([60.0, 58.0, 20.0, 30.0]), _profiles())
     peak, end, corr = checks
     assert peak.value == 53.0 and (peak.low, peak.high) == (47.0, 57.0)
-    assert peak.target == "50-54 (Quesada 2016)"
+    assert peak.target == "47-57 (Quesada 2016: 50-54, +- 3)"  # the band tested, then the source's
     assert end.value == 66.0 and (end.low, end.high) == (60.0, 70.0)
-    assert end.target == "63-67 (Quesada 2016)"
+    assert end.target == "60-70 (Quesada 2016: 63-67, +- 3)"
     assert 0.9 < corr.value <= 1.0
     assert all(c.ok for c in checks)
 

@@ -76,6 +76,21 @@ class Axis:
     """The baseline's value on this axis, spelled like the tested values."""
     figures: tuple[FigureSpec, ...] = ()
     findings: tuple[Finding, ...] = ()
+    symbol: str = ""
+    """The axis's quantity as mathtext, for figures ("$\\gamma$"; default: the name)."""
+    thesis_names: Mapping[str, str] = field(default_factory=dict)
+    """The thesis's names of tested values (key spelling -> name, "1,1,5" -> "Ra_tau5"),
+    shown beside ours in figures; config keys and data files keep our spelling."""
+
+    def figure_label(self, value: Any) -> str:
+        """A tested value as figures label it: the symbol, the value, and the thesis's name
+        of the configuration where it has one ("$R_a$ = (1,1,5), thesis Ra_tau5")."""
+        shown = self.display(value)
+        if self.name == "R_a_per_dim_scale":
+            shown = f"({shown})"
+        text = f"{self.symbol or self.name} = {shown}"
+        name = self.thesis_names.get(self.key(value))
+        return f"{text}, thesis {name}" if name else text
 
     def parse_values(self, values: str | float | Sequence[Any]) -> list[Any]:
         """Tested values from params.yaml: a ';'-separated string (an R_a triplet keeps its
@@ -215,11 +230,12 @@ AXES: tuple[Axis, ...] = (
             ),
             FigureSpec(
                 "F.2",
-                "Figure F.2 - sensitivity CDFs, uniform vs inverse-variance W",
+                "Figure F.2 - sensitivity CDFs, uniform vs inverse-variance $W$",
                 "fig_sensitivity_cdfs",
             ),
         ),
         findings=f.FEATURE_WEIGHTS_FINDINGS,
+        symbol="$W$",
     ),
     Axis(
         name="R_a_per_dim_scale",
@@ -238,12 +254,12 @@ AXES: tuple[Axis, ...] = (
         figures=(
             FigureSpec(
                 "8.7",
-                "Figure 8.7 - saturation per parameter across the R_a sweep",
+                "Figure 8.7 - saturation per parameter across the $R_a$ sweep",
                 "fig_saturation_by_config",
             ),
             FigureSpec(
                 "8.8",
-                "Figure 8.8 - sensitivity CDFs across the R_a sweep",
+                "Figure 8.8 - sensitivity CDFs across the $R_a$ sweep",
                 "fig_sensitivity_cdfs",
             ),
             FigureSpec(
@@ -252,10 +268,14 @@ AXES: tuple[Axis, ...] = (
                 "fig_saturation_budget",
             ),
             FigureSpec(
-                "C.1", "Figure C.1 - S_abl - S_base across the R_a sweep", "fig_s_differences"
+                "C.1",
+                r"Figure C.1 - $S_{abl} - S_{base}$ across the $R_a$ sweep",
+                "fig_s_differences",
             ),
         ),
         findings=f.R_A_FINDINGS,
+        symbol="$R_a$",
+        thesis_names={"1,1,5": "Ra_tau5", "1,3,5": "Ra_tau5_theta3", "1,5,5": "Ra_tau5_theta5"},
     ),
     _numeric_axis(
         "gamma",
@@ -268,10 +288,13 @@ AXES: tuple[Axis, ...] = (
         reported=tn.TABLE_E_1,
         figures=(
             FigureSpec(
-                "E.1", "Figure E.1 - S_abl - S_base across the gamma sweep", "fig_s_differences"
+                "E.1",
+                r"Figure E.1 - $S_{abl} - S_{base}$ across the $\gamma$ sweep",
+                "fig_s_differences",
             ),
         ),
         findings=f.GAMMA_FINDINGS,
+        symbol="$\\gamma$",
     ),
     _numeric_axis(
         "lambda_reg",
@@ -289,10 +312,11 @@ AXES: tuple[Axis, ...] = (
                 "fig_regulariser_share",
             ),
             FigureSpec(
-                "G.2", "Figure G.2 - convergence across the lambda_reg sweep", "fig_histories"
+                "G.2", r"Figure G.2 - convergence across the $\lambda_{reg}$ sweep", "fig_histories"
             ),
         ),
         findings=f.LAMBDA_REG_FINDINGS,
+        symbol="$\\lambda_{reg}$",
     ),
     _numeric_axis(
         "lambda_h",
@@ -306,12 +330,13 @@ AXES: tuple[Axis, ...] = (
         figures=(
             FigureSpec(
                 "8.10",
-                "Figure 8.10 - S(lambda_h = 1) - S_baseline",
+                r"Figure 8.10 - $S(\lambda_h = 1) - S_{base}$",
                 "fig_s_differences",
                 options={"only": ("1",)},
             ),
         ),
         findings=f.LAMBDA_H_FINDINGS,
+        symbol="$\\lambda_h$",
     ),
     _numeric_axis(
         "alpha",
@@ -323,6 +348,7 @@ AXES: tuple[Axis, ...] = (
         thesis_baseline="0.5",
         reported=tn.TABLE_D_1,
         findings=f.ALPHA_FINDINGS,
+        symbol="$\\alpha$",
     ),
 )
 """Every ablation axis, in the order of the campaign (and of params.yaml's `ablations`)."""

@@ -137,10 +137,10 @@ def _lambda_h_collapse(base_value: Any, base: Metrics, vs: Variants) -> Evidence
     if one is None or not finite(*(base.get(k) for k in keys), *(one.get(k) for k in keys)):
         return None
     tr0, tr1 = sum(base[k] for k in keys), sum(one[k] for k in keys)
-    diag = "/".join(f"{one[k]:.3f}" for k in keys)
+    diag = "/".join(f"{one[k]:.3g}" for k in keys)
     return (
-        f"S_aa diagonal {'/'.join(f'{base[k]:.3f}' for k in keys)} -> {diag}; "
-        f"trace {tr0:.3f} -> {tr1:.3f}",
+        f"S_aa diagonal {'/'.join(f'{base[k]:.3g}' for k in keys)} -> {diag}; "
+        f"trace {tr0:.3g} -> {tr1:.3g}",
         tr1 < 0.5 * tr0,
     )
 

@@ -7,9 +7,16 @@ from collections.abc import Callable
 
 import numpy as np
 
-from elsa_hitl.campaign.report_numbers import band, lreg_shrinkage, most_impactful_axis, pct
+from elsa_hitl.campaign.report_numbers import (
+    band,
+    has_band,
+    lreg_shrinkage,
+    most_impactful_axis,
+    pct,
+)
 from elsa_hitl.campaign.results import RunResults
 from elsa_hitl.gait.features import FEATURES
+from elsa_hitl.learn.opi.loop import NEIGHBOURHOOD_STOPS
 
 Verdict = tuple[str, str, bool | None] | None
 """(thesis evidence, this run's evidence, holds here: True, False, or None when the contrast
@@ -17,6 +24,9 @@ it needs does not exist in this run), or None when not computable."""
 RELAXED = 0.10
 """A limitation counts as relaxed when it falls by at least this share of its baseline value
 (the thesis's retained configuration: -55 % saturation, -34 % sensitivity p95)."""
+NARROWED = 0.30
+"""The residual band counts as narrower with more transitions when its width falls by at least
+this share (the thesis: 9.7 -> 3.8, -61 %; half of that, rounded down)."""
 
 
 def _f_no_strict_convergence(r: RunResults, s: int) -> Verdict:
@@ -28,7 +38,7 @@ def _f_no_strict_convergence(r: RunResults, s: int) -> Verdict:
         "never below tol; limit cycle detected at i = 15",
         f"stop rule {h.stop_rule} after {len(h.delta)} iterations, "
         f"||dS||_F {h.delta[-1]:.3g} at the end",
-        h.stop_rule in ("limit_cycle", "plateau", "no_progress"),
+        h.stop_rule in NEIGHBOURHOOD_STOPS,
     )
 
 
@@ -70,10 +80,15 @@ def _f_band_narrows(r: RunResults, s: int) -> Verdict:
         return None
     lo_s, hi_s = band(r.small_history, s)
     lo, hi = band(r.history, s)
+    text = f"width {hi_s - lo_s:.3g} with {r.n_small}, {hi - lo:.3g} with all"
+    if not (has_band(r.small_history) and has_band(r.history)):
+        # a run still contracting at its iteration limit has no band to compare
+        stops = f"stops: {r.small_history.stop_rule}, {r.history.stop_rule}"
+        return "width 9.7 with 15 transitions, 3.8 with 52", f"{text} ({stops})", None
     return (
         "width 9.7 with 15 transitions, 3.8 with 52",
-        f"width {hi_s - lo_s:.3g} with {r.n_small}, {hi - lo:.3g} with all",
-        (hi - lo) < (hi_s - lo_s),
+        text,
+        (hi - lo) <= (1.0 - NARROWED) * (hi_s - lo_s),
     )
 
 

@@ -17,9 +17,15 @@ from elsa_hitl.campaign.results import RunResults
 from elsa_hitl.campaign.retain import most_impactful
 from elsa_hitl.gait.features import FEATURES
 from elsa_hitl.learn.opi import History
+from elsa_hitl.learn.opi.loop import NEIGHBOURHOOD_STOPS
 
 Metrics = dict[str, Any]
 FloatArray = NDArray[np.float64]
+
+
+def has_band(history: History) -> bool:
+    """Whether the run reached Appendix B's residual band: a neighbourhood detector stopped it."""
+    return history.stop_rule in NEIGHBOURHOOD_STOPS
 
 
 def band(history: History, start: int) -> tuple[float, float]:
@@ -96,6 +102,10 @@ def _band_text(h: History | None, start: int) -> str:
     if h is None:
         return "not run"
     lo, hi = band(h, start)
+    if not has_band(h):
+        n = len(h.delta)
+        how = "converged strictly" if h.stop_rule == "converged" else "still contracting"
+        return f"no band: {how} at i = {n} ([{lo:.3g}, {hi:.3g}] from i = {start})"
     return f"[{lo:.3g}, {hi:.3g}]"
 
 

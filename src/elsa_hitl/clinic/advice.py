@@ -15,7 +15,16 @@ ensemble members' next parameters p + a_b. Warnings, each with its threshold:
   the pipeline leaves such a block out of the transitions);
 * `unrated`: the block has no comfort or assistance rating;
 * `references`: the reference lookup warned (e.g. a far reference speed);
-* `interval`: the ensemble was fitted for another model (no interval is given).
+* `interval`: the ensemble was fitted for another model (no interval is given);
+* `calibration`: the interval is the ensemble's raw quantiles: no cohort calibration
+  (`clinic.calibration`) was learnt for this configuration, level and ensemble size.
+
+With a calibration, the parameters' interval is the raw one widened by the cohort's conformal
+factor of each parameter and clipped to the region the step is confined to, and the record
+says where the factors come from (the virtual cohort: a guarantee for participants like its
+members, not for any lab's). The ensemble's gamma = 0 reward models predict the next block's
+reward (the pipeline's objective of Eq. 5.13, on the data's own scales: higher is better) when
+staying and after the recommended update, with an interval calibrated the same way.
 """
 
 from __future__ import annotations
@@ -34,7 +43,21 @@ from elsa_hitl.learn.opi import OPIModel
 
 FloatArray = NDArray[np.float64]
 
-WARNING_CODES = ("coverage", "support", "few_cycles", "unrated", "references", "interval")
+REWARD_LABEL = (
+    "predicted reward of the next block (the pipeline's objective on the data's scales, "
+    "higher is better)"
+)
+"""How the predicted next-block reward is introduced wherever it is printed."""
+
+WARNING_CODES = (
+    "coverage",
+    "support",
+    "few_cycles",
+    "unrated",
+    "references",
+    "interval",
+    "calibration",
+)
 """The warnings of the module docstring, in its order."""
 
 
@@ -72,6 +95,8 @@ RECORD_SCHEMA: dict[str, Any] = {
         "predicted_feature_change",
         "coverage",
         "warnings",
+        "interval_calibration",
+        "next_block_reward",
     ],
     "properties": {
         "participant": {"type": "string"},
@@ -108,6 +133,49 @@ RECORD_SCHEMA: dict[str, Any] = {
             "additionalProperties": False,
         },
         "interval_level": {"type": ["number", "null"], "exclusiveMinimum": 0, "maximum": 1},
+        "interval_calibration": {
+            "oneOf": [
+                {"type": "null"},
+                {
+                    "type": "object",
+                    "required": ["source", "level", "queries", "factors"],
+                    "properties": {
+                        "source": {"type": "string"},
+                        "level": {"type": "number", "exclusiveMinimum": 0, "maximum": 1},
+                        "queries": {"type": "integer", "minimum": 1},
+                        "factors": {
+                            "type": "object",
+                            "required": [*TUNED_PARAMETERS, "next_block_reward"],
+                            "properties": {
+                                k: _NUMBER for k in (*TUNED_PARAMETERS, "next_block_reward")
+                            },
+                            "additionalProperties": False,
+                        },
+                    },
+                    "additionalProperties": False,
+                },
+            ]
+        },
+        "next_block_reward": {
+            "oneOf": [
+                {"type": "null"},
+                {
+                    "type": "object",
+                    "required": ["stay", "next", "interval"],
+                    "properties": {
+                        "stay": _NUMBER,
+                        "next": _NUMBER,
+                        "interval": {
+                            "type": "array",
+                            "items": _NUMBER,
+                            "minItems": 2,
+                            "maxItems": 2,
+                        },
+                    },
+                    "additionalProperties": False,
+                },
+            ]
+        },
         "state": _SIX,
         "predicted_feature_change": _SIX,
         "coverage": {
@@ -183,6 +251,12 @@ class Advice:
     """Valid gait cycles of the block."""
     n_cycles: int = 0
     """Gait cycles detected in the block."""
+    calibration: dict[str, Any] | None = None
+    """`IntervalCalibration.summary()` of the factors applied to the intervals; None for raw
+    ensemble quantiles."""
+    reward: FloatArray | None = None
+    """Predicted next-block reward (4,): staying at the current parameters, after the
+    update, and the level-interval of the latter [low, high]; None without reward models."""
 
     @property
     def next_parameters(self) -> FloatArray:
@@ -195,6 +269,23 @@ class Advice:
         if self.interval is None:
             return "-"
         return f"{self.interval[0, i]:.3g}{sep}{self.interval[1, i]:.3g}"
+
+    def reward_text(self, digits: str = "+.3g", sep: str = " .. ") -> str | None:
+        """The predicted next-block reward in words ("-0.29 (90% interval -0.44 .. -0.12)
+        after the update, -0.63 staying"), None without reward models."""
+        if self.reward is None:
+            return None
+        stay, nxt, lo, hi = (format(float(x), digits) for x in self.reward)
+        return f"{nxt} ({self.level:.0%} interval {lo}{sep}{hi}) after the update, {stay} staying"
+
+    @property
+    def interval_origin(self) -> str:
+        """Where the interval comes from, in words."""
+        if self.interval is None:
+            return "none"
+        if self.calibration is None:
+            return "raw quantiles of the bootstrap ensemble (not calibrated)"
+        return f"bootstrap ensemble, calibrated on {self.calibration['source']}"
 
     def record(self) -> dict[str, Any]:
         """Plain data (the JSON of `elsa-hitl recommend --json`; schema in tests)."""
@@ -236,6 +327,14 @@ class Advice:
                 "support_distance": self.support_distance,
             },
             "warnings": [{"code": k, "message": v} for k, v in self.warnings.items()],
+            "interval_calibration": self.calibration,
+            "next_block_reward": None
+            if self.reward is None
+            else {
+                "stay": float(self.reward[0]),
+                "next": float(self.reward[1]),
+                "interval": [float(self.reward[2]), float(self.reward[3])],
+            },
         }
 
     def summary(self) -> str:
@@ -261,6 +360,11 @@ class Advice:
             if self.interval is not None:
                 text += f"  {self.level:.0%} interval {self.interval_text(i)}"
             lines.append(text)
+        if self.interval is not None:
+            lines.append(f"  interval: {self.interval_origin}")
+        reward = self.reward_text()
+        if reward is not None:
+            lines.append(f"  {REWARD_LABEL}: {reward}")
         change = ", ".join(
             f"{f} {d:+.3g}" for f, d in zip(FEATURES, self.predicted_change, strict=True)
         )
@@ -274,7 +378,8 @@ class Advice:
 
 def landing_markdown(advice: Advice, model_name: str) -> str:
     """The book's landing-page answer to "what does it recommend?" for one session (Markdown:
-    one sentence and a table of the three parameters in physical units)."""
+    one sentence, a table of the three parameters in physical units and one line on the
+    interval and the predicted reward; short, so the next answer stays on the first screen)."""
     nxt = advice.next_parameters
     rows = []
     for i, name in enumerate(TUNED_PARAMETERS):
@@ -284,15 +389,26 @@ def landing_markdown(advice: Advice, model_name: str) -> str:
         )
     warned = ", ".join(advice.warnings) if advice.warnings else "none"
     level = f"{advice.level:.0%}"
+    kind = "calibrated" if advice.calibration else "raw"
+    note = []
+    if advice.reward is not None:
+        stay, nxt_r, lo, hi = advice.reward
+        note.append(
+            f"Predicted reward of the next block {nxt_r:+.2f} ({level}: {lo:+.2f} to {hi:+.2f}) "
+            f"against {stay:+.2f} staying (the pipeline's objective, higher is better)."
+        )
+    if advice.calibration:
+        note.append("Intervals calibrated on the virtual cohort.")
     return "\n".join(
         [
-            f"After block {advice.block} of the simulated participant {advice.participant}, "
-            f"the deployed model ({model_name}) recommends for the next block (warnings: "
-            f"{warned}):",
+            f"After block {advice.block} of simulated participant {advice.participant}, the "
+            f"deployed model ({model_name}) recommends (warnings: {warned}):",
             "",
-            f"| parameter | this block | next block | {level} interval (bootstrap ensemble) |",
+            f"| parameter | this block | next block | {level} interval ({kind}) |",
             "|---|---|---|---|",
             *rows,
+            "",
+            " ".join(note),
             "",
         ]
     )
@@ -315,9 +431,23 @@ def advise(
     update = model.recommend(state, session.parameters)
     nxt = session.parameters + update
     warn: dict[str, str] = {}
-    interval = None
+    interval, calibration, reward = None, None, None
     if ensemble is not None:
-        interval = ensemble.interval(state, session.parameters, cfg.level)
+        interval = ensemble.parameter_interval(state, session.parameters, cfg.level)
+        cal = ensemble.calibrated(cfg.level)
+        found = ensemble.reward_interval(state, session.parameters, nxt, cfg.level)
+        if cal is not None:
+            calibration = cal.summary()
+            if found is not None:
+                found = (found[0], found[1], *cal.objective(found[2], found[3]))
+        else:
+            warn["calibration"] = (
+                "the interval is the bootstrap ensemble's raw quantiles: no cohort calibration "
+                f"for this configuration at level {cfg.level:g} with {len(ensemble.members)} "
+                "members (on the virtual cohort such raw intervals covered the truth's best "
+                "step less often than stated)"
+            )
+        reward = None if found is None else np.asarray(found, dtype=float)
     else:
         warn["interval"] = "no bootstrap ensemble of this model: no interval"
     inside = coverage.inside_hull(state)
@@ -361,4 +491,6 @@ def advise(
         units=tuple(str(u) for u in ref["unit"]),
         n_valid=session.n_valid,
         n_cycles=session.n_cycles,
+        calibration=calibration,
+        reward=reward,
     )

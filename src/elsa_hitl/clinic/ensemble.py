@@ -18,18 +18,21 @@ from __future__ import annotations
 
 import hashlib
 import json
-from collections.abc import Iterable
+from collections.abc import Iterable, Sequence
 from dataclasses import dataclass
 from pathlib import Path
+from typing import Any
 
 import numpy as np
 from numpy.typing import NDArray
 from scipy.optimize import linprog
 from tqdm import tqdm
 
+from elsa_hitl.clinic.calibration import FILE as CALIBRATION_FILE
+from elsa_hitl.clinic.calibration import IntervalCalibration
 from elsa_hitl.learn.config import OPIConfig
 from elsa_hitl.learn.opi import History, OPIModel, train
-from elsa_hitl.learn.opi.scaling import Normalisers
+from elsa_hitl.learn.opi.scaling import Normalisers, fit_normalisers
 from elsa_hitl.learn.transitions import TransitionSet
 from elsa_hitl.learn.validate.failure import block_dynamics, bootstrap_resamples
 
@@ -41,15 +44,74 @@ def model_hash(folder: Path) -> str:
     return hashlib.sha256((Path(folder) / "model.json").read_bytes()).hexdigest()
 
 
+def _member_arrays(members: Sequence[OPIModel]) -> dict[str, Any]:
+    """Every member's S, normalisers and cost shift, stacked (the npz layout)."""
+    norms = [m.normalisers for m in members]
+    return {
+        "S": np.stack([m.S for m in members]),
+        "state_offset": np.stack([n.state_offset for n in norms]),
+        "state_scale": np.stack([n.state_scale for n in norms]),
+        "action_scale": np.stack([n.action_scale for n in norms]),
+        "c_shift": np.array([m.c_shift for m in members]),
+    }
+
+
+def _members_of(arrays: dict[str, NDArray[Any]], config: OPIConfig) -> tuple[OPIModel, ...]:
+    """Inverse of `_member_arrays`."""
+    return tuple(
+        OPIModel(
+            S=arrays["S"][b],
+            normalisers=Normalisers(
+                arrays["state_offset"][b], arrays["state_scale"][b], arrays["action_scale"][b]
+            ),
+            c_shift=float(arrays["c_shift"][b]),
+            config=config,
+            history=History([], [], [], "ensemble member", 0),
+        )
+        for b in range(arrays["S"].shape[0])
+    )
+
+
+def _read_npz(path: Path) -> dict[str, NDArray[Any]]:
+    with np.load(path) as z:
+        return {k: np.asarray(z[k]) for k in z.files}  # each array read once
+
+
+def predicted_reward(
+    model: OPIModel, states: FloatArray, params: FloatArray, nxt: FloatArray
+) -> FloatArray:
+    """r0 = c_shift - Q0 of a gamma = 0 model for states (m, 6) at parameters (m, 3) moving to
+    nxt (m, 3): the predicted immediate reward of the next block, reward units (m,). A
+    gamma = 0 fit is a model of the immediate cost: Q0(s, a) = c_shift - E[r | s, a]."""
+    return np.asarray(model.c_shift - model.q(states, nxt - params, params), dtype=float)
+
+
+def reward_models(
+    data: TransitionSet, config: OPIConfig, resamples: NDArray[np.int64]
+) -> tuple[OPIModel, tuple[OPIModel, ...]]:
+    """The gamma = 0 fit of `config` on `data` and on each resample (B, T), every one with the
+    full data's normalisers (own cost shifts: r0 does not depend on them)."""
+    cfg = config.replace(gamma=0.0)
+    norm = fit_normalisers(data, cfg)
+    return train(data, cfg, norm), tuple(train(data.subset(i), cfg, norm) for i in resamples)
+
+
 @dataclass(frozen=True)
 class Ensemble:
-    """B members retrained on bootstrap resamples of the real transitions."""
+    """B members retrained on bootstrap resamples of the real transitions, the gamma = 0
+    reward models of the same resamples, and the interval calibration learnt for them."""
 
     members: tuple[OPIModel, ...]
     resamples: NDArray[np.int64]
     """Real transitions (indices into the training set's pairs) of each member, (B, T)."""
     model_hash: str
     """`model_hash` of the model the ensemble was fitted for."""
+    reward: tuple[OPIModel, ...] = ()
+    """The gamma = 0 fit on the full data, then one per resample (1 + B models; empty when
+    not fitted): the predicted next-block reward and its interval (`reward_interval`)."""
+    calibration: IntervalCalibration | None = None
+    """Conformal factors of the intervals (stage `calibration`), when learnt for this
+    configuration, level and ensemble size."""
 
     def updates(self, state: FloatArray, parameters: FloatArray) -> FloatArray:
         """Each member's greedy physical update for one state (6,) at parameters (3,): (B, 3)."""
@@ -61,44 +123,67 @@ class Ensemble:
         members = parameters + self.updates(state, parameters)
         return np.asarray(np.quantile(members, ((1 - level) / 2, (1 + level) / 2), axis=0))
 
+    def parameter_interval(
+        self, state: FloatArray, parameters: FloatArray, level: float
+    ) -> FloatArray:
+        """The interval the clinic shows (2, 3): `interval`, calibrated (`calibrated`) when a
+        calibration applies at this level, else raw."""
+        raw = self.interval(state, parameters, level)
+        cal = self.calibrated(level)
+        return raw if cal is None else cal.parameters(raw, parameters, self.members[0].config)
+
+    def calibrated(self, level: float) -> IntervalCalibration | None:
+        """The calibration when it applies to this ensemble at this level, else None."""
+        cal = self.calibration
+        if cal is None or not cal.applies_to(self.members[0].config, level, len(self.members)):
+            return None
+        return cal
+
+    def reward_interval(
+        self, state: FloatArray, parameters: FloatArray, nxt: FloatArray, level: float
+    ) -> tuple[float, float, float, float] | None:
+        """Predicted reward of the next block (6,) state at (3,) parameters moving to nxt (3,):
+        (staying at the parameters, moving to nxt, the members' level-interval low, high) in
+        the data's reward units; None without reward models."""
+        if not self.reward:
+            return None
+        s, p, n = (np.atleast_2d(np.asarray(x, dtype=float)) for x in (state, parameters, nxt))
+        stay = float(predicted_reward(self.reward[0], s, p, p)[0])
+        point = float(predicted_reward(self.reward[0], s, p, n)[0])
+        members = np.array([predicted_reward(m, s, p, n)[0] for m in self.reward[1:]])
+        lo, hi = np.quantile(members, ((1 - level) / 2, (1 + level) / 2))
+        return stay, point, float(lo), float(hi)
+
     def save(self, folder: Path) -> None:
-        """ensemble.npz (every member's S, normalisers and cost shift; the resamples) and
-        ensemble.json (configuration, model hash); deterministic, no timestamps."""
+        """ensemble.npz (every member's S, normalisers and cost shift; the resamples),
+        reward.npz (the reward models, when fitted), ensemble.json (configuration, model hash)
+        and calibration.json (when calibrated); deterministic, no timestamps."""
         folder.mkdir(parents=True, exist_ok=True)
-        norms = [m.normalisers for m in self.members]
-        np.savez_compressed(
-            folder / "ensemble.npz",
-            S=np.stack([m.S for m in self.members]),
-            state_offset=np.stack([n.state_offset for n in norms]),
-            state_scale=np.stack([n.state_scale for n in norms]),
-            action_scale=np.stack([n.action_scale for n in norms]),
-            c_shift=np.array([m.c_shift for m in self.members]),
-            resamples=self.resamples,
-        )
+        arrays = _member_arrays(self.members)
+        np.savez_compressed(folder / "ensemble.npz", **arrays, resamples=self.resamples)
+        if self.reward:
+            np.savez_compressed(folder / "reward.npz", **_member_arrays(self.reward))
         meta = {"config": self.members[0].config.to_dict(), "model_hash": self.model_hash}
         (folder / "ensemble.json").write_text(json.dumps(meta, indent=1, sort_keys=True) + "\n")
+        if self.calibration is not None:
+            self.calibration.save(folder / CALIBRATION_FILE)
 
     @classmethod
     def load(cls, folder: Path) -> Ensemble:
         """Inverse of save."""
-        meta = json.loads((Path(folder) / "ensemble.json").read_text())
+        folder = Path(folder)
+        meta = json.loads((folder / "ensemble.json").read_text())
         config = OPIConfig.from_dict(meta["config"])
-        with np.load(Path(folder) / "ensemble.npz") as z:
-            arrays = {k: np.asarray(z[k]) for k in z.files}  # each member read once
-        members = tuple(
-            OPIModel(
-                S=arrays["S"][b],
-                normalisers=Normalisers(
-                    arrays["state_offset"][b], arrays["state_scale"][b], arrays["action_scale"][b]
-                ),
-                c_shift=float(arrays["c_shift"][b]),
-                config=config,
-                history=History([], [], [], "ensemble member", 0),
-            )
-            for b in range(arrays["S"].shape[0])
-        )
+        arrays = _read_npz(folder / "ensemble.npz")
+        reward: tuple[OPIModel, ...] = ()
+        if (folder / "reward.npz").is_file():
+            reward = _members_of(_read_npz(folder / "reward.npz"), config.replace(gamma=0.0))
+        cal = None
+        if (folder / CALIBRATION_FILE).is_file():
+            cal = IntervalCalibration.load(folder / CALIBRATION_FILE)
         resamples = np.asarray(arrays["resamples"], dtype=np.int64)
-        return cls(members, resamples, str(meta["model_hash"]))
+        members = _members_of(arrays, config)
+        return cls(members, resamples, str(meta["model_hash"]), reward, cal)
 
 
 def fit_ensemble(
@@ -108,15 +193,23 @@ def fit_ensemble(
     seed: int,
     model_id: str,
     progress: bool = True,
+    reward: bool = False,
+    calibration: IntervalCalibration | None = None,
 ) -> Ensemble:
     """`n_resamples` members of `model.config` on block-bootstrap resamples of `data` (seeded;
-    the resamples of `failure.bootstrap_resamples`). Costs n_resamples trainings."""
+    the resamples of `failure.bootstrap_resamples`). Costs n_resamples trainings, twice that
+    (plus one) with `reward` (the gamma = 0 reward models of the same resamples). The
+    `calibration` is kept as given (`Ensemble.calibrated` checks that it applies)."""
     resamples = bootstrap_resamples(len(data.pairs), n_resamples, seed)
     rows: Iterable[NDArray[np.int64]] = tqdm(
         resamples, desc="bootstrap ensemble", disable=not progress
     )
     members = tuple(train(data.subset(idx), model.config) for idx in rows)
-    return Ensemble(members, resamples, model_id)
+    rewards: tuple[OPIModel, ...] = ()
+    if reward:
+        central, others = reward_models(data, model.config, resamples)
+        rewards = (central, *others)
+    return Ensemble(members, resamples, model_id, rewards, calibration)
 
 
 @dataclass(frozen=True)

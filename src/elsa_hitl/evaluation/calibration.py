@@ -74,15 +74,16 @@ from scipy.stats import binomtest
 from threadpoolctl import threadpool_limits
 from tqdm import tqdm
 
-from elsa_hitl.clinic.ensemble import Coverage, fit_ensemble
+from elsa_hitl.clinic.calibration import IntervalCalibration, inflate, trust_region
+from elsa_hitl.clinic.ensemble import Coverage, fit_ensemble, predicted_reward, reward_models
 from elsa_hitl.device import TUNED_PARAMETERS, ParameterBounds
 from elsa_hitl.evaluation.episodes import ENV_STREAM, STRATEGY_STREAM, WalkBatch, stream
 from elsa_hitl.evaluation.strategies import STRATEGIES, MeasuredBlock
 from elsa_hitl.evaluation.strategies.base import mid_box
 from elsa_hitl.evaluation.strategies.opi import trainable, transition_set
 from elsa_hitl.learn.config import DEFAULT_OPI, OPIConfig
-from elsa_hitl.learn.opi import OPIModel, SolverError, train
-from elsa_hitl.learn.opi.scaling import Normalisers, fit_normalisers
+from elsa_hitl.learn.opi import SolverError, train
+from elsa_hitl.learn.opi.scaling import Normalisers
 from elsa_hitl.learn.transitions import TransitionSet
 from elsa_hitl.sim.protocol import ProtocolConfig, random_schedule
 from elsa_hitl.sim.truth import RewardConfig, TruthScales, reward_from
@@ -234,15 +235,6 @@ def pipeline_objective(
 # --------------------------------------------------------------------------- targets
 
 
-def trust_region(
-    params: ArrayLike, half_width: ArrayLike, bounds: ParameterBounds
-) -> tuple[FloatArray, FloatArray]:
-    """R(p) = box of Table 5.2 intersected with |p' - p| <= half_width: (lo, hi), (m, 3)."""
-    p = np.atleast_2d(np.asarray(params, dtype=float))
-    h = np.asarray(half_width, dtype=float)
-    return np.maximum(bounds.lower, p - h), np.minimum(bounds.upper, p + h)
-
-
 def aligned_grid(bounds: ParameterBounds, half_width: ArrayLike, per_step: int) -> list[FloatArray]:
     """Per parameter the grid nodes (spacing about half_width / per_step, both bounds
     included): the axes of the target grid."""
@@ -373,24 +365,6 @@ def walk_protocol(
             mine.append(block)
         previous = schedules[:, b].copy()
     return blocks
-
-
-def predicted_reward(
-    model: OPIModel, states: FloatArray, params: FloatArray, nxt: FloatArray
-) -> FloatArray:
-    """r0 = c_shift - Q0 of a gamma = 0 model for states (m, 6) at parameters (m, 3) moving to
-    nxt (m, 3): the predicted immediate reward of the next block, reward units (m,)."""
-    return np.asarray(model.c_shift - model.q(states, nxt - params, params), dtype=float)
-
-
-def reward_models(
-    data: TransitionSet, config: OPIConfig, resamples: NDArray[np.int64]
-) -> tuple[OPIModel, tuple[OPIModel, ...]]:
-    """The gamma = 0 fit of `config` on `data` and on each resample (B, T), every one with the
-    full data's normalisers (own cost shifts: r0 does not depend on them)."""
-    cfg = config.replace(gamma=0.0)
-    norm = fit_normalisers(data, cfg)
-    return train(data, cfg, norm), tuple(train(data.subset(i), cfg, norm) for i in resamples)
 
 
 # --------------------------------------------------------------------------- hull queries
@@ -751,19 +725,6 @@ def conformal_factor(scores: ArrayLike, level: float) -> float:
     return float(s[k - 1]) if k <= len(s) else float("inf")
 
 
-def inflate(
-    low: ArrayLike, high: ArrayLike, factor: float, floor: float
-) -> tuple[FloatArray, FloatArray]:
-    """[low - f (hw + floor), high + f (hw + floor)]: y is inside iff its score is <= f (a
-    negative f shrinks the interval, never past its centre)."""
-    lo, hi = np.asarray(low, dtype=float), np.asarray(high, dtype=float)
-    mid = (lo + hi) / 2.0
-    if factor == -np.inf:  # every calibration target sat on its interval's centre
-        return mid, mid.copy()
-    pad = factor * ((hi - lo) / 2.0 + floor)
-    return np.minimum(lo - pad, mid), np.maximum(hi + pad, mid)
-
-
 def coverage_figure(
     covered: ArrayLike,
     clusters: ArrayLike,
@@ -998,3 +959,91 @@ def summarise(result: CohortCalibration, settings: CalibrationSettings) -> pd.Da
     for kind, g in result.warnings.groupby("kind", sort=True):
         add("coverage warning fires", str(kind), "hit rate", g["warned"].astype(bool), g["member"])
     return pd.DataFrame(rows)
+
+
+def cohort_factors(
+    result: CohortCalibration, settings: CalibrationSettings, source: str
+) -> IntervalCalibration:
+    """The conformal factors learnt on the whole cohort (every query of `result`), for the
+    clinic to apply (`clinic.calibration.IntervalCalibration`): per parameter, the conformal
+    quantile of its normalised scores against the truth's best bounded step; for the
+    predicted next-block reward, of its scores against J on the pipeline's scales. `summarise`
+    tests the same construction out of sample (halves of the cohort); these factors use all
+    of it, as a deployed calibration does."""
+    par, obj = result.parameters, result.objective
+    if not len(par) or not len(obj):
+        raise ValueError("no calibration queries: every participant run failed")
+    atols = settings.tol * settings.config.bounds.half_range
+    factors = []
+    for i in range(len(TUNED_PARAMETERS)):
+        f = par[par["index"] == i]
+        scores = cqr_scores(
+            f["low"], f["high"], f["target"], settings.parameter_floor[i], float(atols[i])
+        )
+        factors.append(conformal_factor(scores, settings.level))
+    o_scores = cqr_scores(obj["low"], obj["high"], obj["j_pipeline"], settings.objective_floor)
+    return IntervalCalibration(
+        level=settings.level,
+        config=settings.config.to_dict(),
+        resamples=settings.resamples,
+        parameter_factors=tuple(factors),
+        parameter_floors=tuple(float(x) for x in settings.parameter_floor),
+        objective_factor=conformal_factor(o_scores, settings.level),
+        objective_floor=settings.objective_floor,
+        queries=len(obj),
+        source=source,
+    )
+
+
+def acceptance(
+    summary: pd.DataFrame,
+    band: tuple[float, float] = (0.85, 0.95),
+    fire: float = 0.9,
+    quiet: float = 0.1,
+) -> pd.DataFrame:
+    """Issue 15's calibration targets against the summary, one row per claim: the calibrated
+    (out-of-sample) coverage of each parameter's interval (the factor per parameter, as the
+    clinic applies it) and of the next-block objective's in `band`; the coverage warning
+    firing on at least `fire` of the queries outside the hull and on at most `quiet` inside.
+    Columns: claim, measured (share), interval (participant-bootstrap 95 %, text), target,
+    holds."""
+
+    def pick(quantity: str, kind: str, subset: str) -> pd.Series:
+        rows = summary[
+            (summary["quantity"] == quantity)
+            & (summary["kind"] == kind)
+            & (summary["subset"] == subset)
+        ]
+        if rows.empty:
+            raise ValueError(f"calibration summary has no row {quantity!r} / {kind} / {subset}")
+        return rows.iloc[0]
+
+    out = []
+
+    def add(claim: str, r: pd.Series, target: str, holds: bool) -> None:
+        out.append(
+            {
+                "claim": claim,
+                "measured": float(r["rate"]),
+                "interval": f"{r['cluster_lo']:.1%} to {r['cluster_hi']:.1%}",
+                "target": target,
+                "holds": bool(holds),
+            }
+        )
+
+    in_band = f"{band[0]:.0%} to {band[1]:.0%}"
+    for name in TUNED_PARAMETERS:
+        r = pick(name, "calibrated", "all queries")
+        add(f"{name}: interval covers the truth's best step", r, in_band,
+            band[0] <= r["rate"] <= band[1])  # fmt: skip
+    r = pick("next-block objective", "calibrated", "J on the pipeline's scales")
+    add("next-block reward: interval covers the noise-free objective", r, in_band,
+        band[0] <= r["rate"] <= band[1])  # fmt: skip
+    hits = summary[summary["quantity"] == "coverage warning fires"]
+    for _, r in hits.iterrows():
+        subset = str(r["subset"])
+        if subset.startswith("outside"):
+            add(f"warning fires, {subset}", r, f">= {fire:.0%}", r["rate"] >= fire)
+        elif subset.startswith("inside"):
+            add(f"warning fires, {subset}", r, f"<= {quiet:.0%}", r["rate"] <= quiet)
+    return pd.DataFrame(out)

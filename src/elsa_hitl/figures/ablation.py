@@ -7,46 +7,63 @@ over its registered `FigureSpec`s.
 
 from __future__ import annotations
 
+import math
 from collections.abc import Callable
 
 import numpy as np
 from matplotlib.figure import Figure
+from matplotlib.ticker import PercentFormatter
 from numpy.typing import NDArray
 
-from elsa_hitl.campaign.axes import FigureSpec
+from elsa_hitl.campaign.axes import FigureSpec, get_axis
 from elsa_hitl.campaign.presets import feature_contributions
-from elsa_hitl.campaign.results import AxisRun
+from elsa_hitl.campaign.results import AxisRun, VariantRun
 from elsa_hitl.device import TUNED_PARAMETERS
-from elsa_hitl.figures.opi import mu_labels
-from elsa_hitl.figures.style import PARAM_COLORS, SIM_COLOR
+from elsa_hitl.figures.opi import FROBENIUS_STEP, SENSITIVITY, mu_tex_labels
+from elsa_hitl.figures.style import (
+    MAX_WIDTH_IN,
+    PARAM_COLORS,
+    PARAM_MATH,
+    SIM_COLOR,
+    book_figure,
+    legend_beside,
+)
 from elsa_hitl.gait.features import FEATURES
 from elsa_hitl.learn.opi import fit_normalisers
+
+
+def config_label(run: AxisRun, config: VariantRun) -> str:
+    """How figures name a configuration of an axis run: "baseline", or the axis's symbol and
+    value with the thesis's name of the configuration ("$R_a$ = (1,1,5), thesis Ra_tau5")."""
+    if config is run.baseline or config.value is None:
+        return "baseline"
+    return run.axis.figure_label(config.value)
 
 
 def fig_saturation_by_config(run: AxisRun, title: str) -> Figure:
     """Figure 8.7: saturation per parameter and at least one, per configuration."""
     cfgs = run.configurations
-    fig = Figure(figsize=(9.0, 4.0), layout="constrained")
+    fig = book_figure(8.0, 4.0)
     ax = fig.subplots()
     width = 0.8 / len(cfgs)
-    labels = [*TUNED_PARAMETERS, ">= 1 dim"]
+    labels = [PARAM_MATH[p] for p in TUNED_PARAMETERS] + [r"$\geq$ 1 parameter"]
     x = np.arange(len(labels))
     for i, c in enumerate(cfgs):
         m = c.validation.metrics
         vals = [100 * m[f"saturation_{p}"] for p in TUNED_PARAMETERS] + [
             100 * m["saturated_at_least_one"]
         ]
-        ax.bar(x + (i - (len(cfgs) - 1) / 2) * width, vals, width, label=c.name)
+        ax.bar(x + (i - (len(cfgs) - 1) / 2) * width, vals, width, label=config_label(run, c))
     ax.set_xticks(x, labels)
     ax.set_ylabel("saturated states [%]")
     ax.set_title(title)
-    ax.legend(fontsize=7)
+    legend_beside(ax)
     return fig
 
 
 def fig_sensitivity_cdfs(run: AxisRun, title: str) -> Figure:
     """Figures 8.8 / F.2: sensitivity CDFs of the baseline and the variants."""
-    fig = Figure(figsize=(8.0, 4.0), layout="constrained")
+    fig = book_figure(8.0, 4.0)
     ax = fig.subplots()
     for c in run.configurations:
         name = c.name
@@ -55,30 +72,31 @@ def fig_sensitivity_cdfs(run: AxisRun, title: str) -> Figure:
             np.maximum(s, 1e-6),
             np.arange(1, s.size + 1) / s.size,
             lw=2 if name == "baseline" else 1.2,
-            label=f"{name} (p95 {np.quantile(s, 0.95):.2f})",
+            label=f"{config_label(run, c)} (p95 {np.quantile(s, 0.95):.2f})",
         )
     ax.set_xscale("log")
-    ax.set_xlabel("sensitivity ||delta a|| / ||delta s||")
+    ax.set_xlabel(SENSITIVITY)
     ax.set_ylabel("share of states")
+    ax.yaxis.set_major_formatter(PercentFormatter(1.0))
     ax.set_title(title)
-    ax.legend(fontsize=7)
+    legend_beside(ax)
     return fig
 
 
 def fig_saturation_budget(run: AxisRun, title: str) -> Figure:
     """Figure 8.9: saturation budget (sum over parameters) per configuration, by parameter."""
     cfgs = run.configurations
-    fig = Figure(figsize=(8.0, 4.0), layout="constrained")
+    fig = book_figure(8.0, 4.4)
     ax = fig.subplots()
     bottom = np.zeros(len(cfgs))
+    names = [config_label(run, c).replace(", thesis ", "\nthesis ") for c in cfgs]
     for p in TUNED_PARAMETERS:
         vals = np.array([100 * c.validation.metrics[f"saturation_{p}"] for c in cfgs])
-        ax.bar([c.name for c in cfgs], vals, bottom=bottom, color=PARAM_COLORS[p], label=p)
+        ax.bar(names, vals, bottom=bottom, color=PARAM_COLORS[p], label=PARAM_MATH[p])
         bottom += vals
-    ax.set_ylabel("saturation budget [% summed over parameters]")
+    ax.set_ylabel("saturation budget [%, summed\nover parameters]")
     ax.set_title(title)
-    ax.legend()
-    ax.tick_params(axis="x", labelrotation=20)
+    legend_beside(ax)
     return fig
 
 
@@ -86,21 +104,26 @@ def fig_s_differences(run: AxisRun, title: str, only: tuple[str, ...] | None = N
     """Figures C.1 / E.1 / 8.10: S_variant - S_baseline heatmaps on a shared colour scale;
     `only`: the values (Axis.key spelling) to show, default every variant."""
     base_model = run.baseline.model
-    chosen = [
-        (v.name, v.model) for v in run.variants if only is None or run.axis.key(v.value) in only
-    ]
+    chosen_runs = [v for v in run.variants if only is None or run.axis.key(v.value) in only]
+    chosen = [(v.name, v.model) for v in chosen_runs]
     diffs = [m.S - base_model.S for _, m in chosen]
     lim = max(float(np.abs(d).max()) for d in diffs) or 1.0
-    labels = mu_labels(base_model.config)
-    fig = Figure(figsize=(4.2 * len(chosen), 4.2), layout="constrained")
-    axes = np.atleast_1d(fig.subplots(1, len(chosen)))
-    for ax, (name, _), d in zip(axes, chosen, diffs, strict=True):
+    labels = mu_tex_labels(base_model.config)
+    cols = min(len(chosen), 2)
+    rows = math.ceil(len(chosen) / cols)
+    panel = min(4.5, (MAX_WIDTH_IN - 1.0) / cols)
+    fig = book_figure(min(MAX_WIDTH_IN, panel * cols + 1.0), panel * rows + 0.6)
+    grid = np.atleast_1d(fig.subplots(rows, cols)).ravel()
+    for ax in grid[len(chosen) :]:
+        ax.set_visible(False)
+    axes = grid[: len(chosen)]
+    for ax, v, d in zip(axes, chosen_runs, diffs, strict=True):
         im = ax.imshow(d, cmap="RdBu_r", vmin=-lim, vmax=lim)
-        ax.set_xticks(range(len(labels)), labels, fontsize=7)
-        ax.set_yticks(range(len(labels)), labels, fontsize=7)
+        ax.set_xticks(range(len(labels)), labels, fontsize=8)
+        ax.set_yticks(range(len(labels)), labels, fontsize=8)
         ax.grid(False)
-        ax.set_title(f"{name} - baseline", fontsize=9)
-    fig.colorbar(im, ax=list(axes), shrink=0.8)
+        ax.set_title(f"{config_label(run, v)}\nminus baseline", fontsize=9)
+    fig.colorbar(im, ax=list(axes), shrink=0.8, label=r"$S_{abl} - S_{base}$")
     fig.suptitle(title)
     return fig
 
@@ -109,16 +132,22 @@ def fig_feature_contributions(
     before: NDArray[np.float64], after: NDArray[np.float64], title: str
 ) -> Figure:
     """Figure F.1: per-feature share of the feature cost term, uniform W vs the preset."""
-    fig = Figure(figsize=(8.0, 3.8), layout="constrained")
+    fig = book_figure(8.0, 3.8)
     ax = fig.subplots()
     x = np.arange(len(FEATURES))
     ax.bar(x - 0.2, 100 * before, 0.4, color="#999999", label="W uniform (baseline)")
     ax.bar(x + 0.2, 100 * after, 0.4, color=SIM_COLOR, label="inverse-variance preset")
-    ax.axhline(100 / len(FEATURES), color="k", ls="--", lw=0.8, label="uniform target 16.7 %")
+    ax.axhline(
+        100 / len(FEATURES),
+        color="k",
+        ls="--",
+        lw=0.8,
+        label=f"uniform target {100 / len(FEATURES):.1f} %",
+    )
     ax.set_xticks(x, list(FEATURES))
     ax.set_ylabel("share of the feature term [%]")
     ax.set_title(title)
-    ax.legend(fontsize=8)
+    legend_beside(ax)
     return fig
 
 
@@ -141,35 +170,36 @@ def fig_regulariser_share(run: AxisRun, title: str) -> Figure:
     for v in run.variants:
         sse = float(np.sum(np.square(v.validation.residuals)))
         r = float(v.value) * float(np.sum(np.square(v.model.S)))
-        names.append(v.name.split("=")[-1])
+        names.append(run.axis.display(v.value))
         fit.append(sse / (sse + r))
         reg.append(r / (sse + r))
-    fig = Figure(figsize=(8.0, 3.8), layout="constrained")
+    fig = book_figure(8.0, 3.8)
     ax = fig.subplots()
     ax.bar(names, 100 * np.array(fit), color=SIM_COLOR, label="data fit")
     ax.bar(
         names, 100 * np.array(reg), bottom=100 * np.array(fit), color="#7570b3", label="regulariser"
     )
-    ax.set_xlabel("lambda_reg")
+    ax.set_xlabel(run.axis.symbol or run.axis.name)
     ax.set_ylabel("share of the objective [%]")
+    ax.set_ylim(0, 100)
     ax.set_title(title)
-    ax.legend()
+    legend_beside(ax)
     return fig
 
 
 def fig_histories(run: AxisRun, title: str) -> Figure:
     """Figure G.2: ||dS||_F histories of every configuration, S_best starred."""
-    fig = Figure(figsize=(8.0, 4.0), layout="constrained")
+    fig = book_figure(8.0, 4.0)
     ax = fig.subplots()
     for c in run.configurations:
-        name, model = c.name, c.model
+        model = c.model
         d = np.asarray(model.history.delta)
-        line = ax.semilogy(np.arange(1, d.size + 1), d, lw=1.2, label=name)[0]
+        line = ax.semilogy(np.arange(1, d.size + 1), d, lw=1.2, label=config_label(run, c))[0]
         ax.plot(model.history.best + 1, d[model.history.best], "*", ms=10, color=line.get_color())
-    ax.set_xlabel("OPI iteration i")
-    ax.set_ylabel("||S(i) - S(i-1)||_F")
+    ax.set_xlabel("OPI iteration $i$")
+    ax.set_ylabel(FROBENIUS_STEP)
     ax.set_title(title)
-    ax.legend(fontsize=7, ncols=2)
+    legend_beside(ax)
     return fig
 
 
@@ -178,15 +208,36 @@ def fig_8_6(effects: dict[str, tuple[str, float]]) -> Figure:
     states with at least one saturated parameter."""
     axes_ = list(effects)
     vals = [effects[a][1] for a in axes_]
-    fig = Figure(figsize=(8.0, 3.8), layout="constrained")
+    fig = book_figure(8.0, 3.8)
     ax = fig.subplots()
     colors = ["#1b9e77" if v < 0 else "#d95f02" for v in vals]
-    bars = ax.barh([f"{a} = {effects[a][0]}" for a in axes_], vals, color=colors)
-    ax.bar_label(bars, fmt="%+.1f pp", padding=2, fontsize=8)
+    bars = ax.barh([_effect_label(a, effects[a][0]) for a in axes_], vals, color=colors)
+    ax.bar_label(bars, fmt="%+.1f pp", padding=3, fontsize=8)
     ax.axvline(0, color="k", lw=0.8)
-    ax.set_xlabel("change of the >= 1-saturated share vs the baseline [pp] (negative = better)")
+    # room for the labels inside the axes, on both sides: a label never reaches the tick
+    # labels (left) or the axes' edge
+    span = max([abs(v) for v in vals] + [1.0])
+    lo, hi = min([*vals, 0.0]), max([*vals, 0.0])
+    ax.set_xlim(lo - 0.3 * span, hi + 0.3 * span)
+    ax.set_xlabel(
+        r"change of the share of states with $\geq$ 1 saturated parameter vs the baseline"
+        "\n[percentage points; negative = better]"
+    )
     ax.set_title("Figure 8.6 - most impactful value of each axis")
     return fig
+
+
+def _effect_label(axis: str, value: str) -> str:
+    """`axis = value` with the axis's symbol and the thesis's configuration name."""
+    try:
+        found = get_axis(axis)
+    except ValueError:
+        return f"{axis} = {value}"
+    try:
+        parsed = found.parse(str(value))
+    except ValueError:
+        return f"{found.symbol or axis} = {value}"
+    return found.figure_label(parsed)
 
 
 CAPTIONS: dict[str, str] = {

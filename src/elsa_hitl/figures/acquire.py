@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import matplotlib as mpl
 import numpy as np
 import pandas as pd
 from matplotlib.figure import Figure
@@ -12,15 +13,18 @@ from elsa_hitl.figures.style import (
     FSM_LABELS,
     HEALTHY_COLOR,
     PARAM_COLORS,
+    PARAM_MATH,
     RATING_COLORS,
     SIM_COLOR,
+    book_figure,
+    legend_beside,
 )
 from elsa_hitl.rawdata import RawSession
 
 
 def fig_protocol(blocks: pd.DataFrame) -> Figure:
     """Parameters of every block (with Table 5.2 bounds) and the two ratings."""
-    fig = Figure(figsize=(8.0, 7.0), layout="constrained")
+    fig = book_figure(8.0, 7.0)
     axes = fig.subplots(4, 1, sharex=True)
     k = blocks["block"].to_numpy()
     for ax, name, lo, hi in zip(
@@ -30,12 +34,12 @@ def fig_protocol(blocks: pd.DataFrame) -> Figure:
         ax.plot(k, blocks[name], "o", ms=3, color=PARAM_COLORS[name])
         for b in (lo, hi):
             ax.axhline(b, color="k", ls="--", lw=0.8)
-        ax.set_ylabel(f"{name}\n[{PARAMETER_UNITS[name]}]")
+        ax.set_ylabel(f"{PARAM_MATH[name]}\n[{PARAMETER_UNITS[name]}]")
     for name in ("comfort", "assistance"):
         axes[3].plot(k, blocks[name], "o-", ms=3, lw=1, color=RATING_COLORS[name], label=name)
     axes[3].set_ylim(-0.5, 10.5)
     axes[3].set_ylabel("rating [0-10]")
-    axes[3].legend(loc="lower right", ncols=2)
+    legend_beside(axes[3])
     axes[3].set_xlabel("block")
     fig.suptitle("Protocol: parameters per block (dashed: Table 5.2 bounds) and ratings")
     return fig
@@ -47,7 +51,7 @@ def fig_block_telemetry(table: pd.DataFrame, t0: float, duration: float = 5.0) -
     part = table[sel]
     t = part["t_s"].to_numpy(float)
     fsm = part["fsm_state"].to_numpy(dtype=float, na_value=np.nan)
-    fig = Figure(figsize=(8.0, 5.0), layout="constrained")
+    fig = book_figure(8.0, 5.2)
     ax_a, ax_t = fig.subplots(2, 1, sharex=True)
     for ax in (ax_a, ax_t):
         change = np.flatnonzero(np.diff(fsm) != 0) + 1
@@ -67,7 +71,7 @@ def fig_block_telemetry(table: pd.DataFrame, t0: float, duration: float = 5.0) -
         ax_a.fill_between([], [], color=FSM_COLORS[s], label=f"{s}: {FSM_LABELS[s]}")
         for s in (1, 2, 3)
     ]
-    ax_a.legend(handles=handles, loc="upper right", ncols=3)
+    fig.legend(handles=handles, loc="outside upper center", ncols=3, title="FSM state")
     return fig
 
 
@@ -108,9 +112,7 @@ def fig_against_healthy(
 
     `tau_lim` has one value per cycle; cycles are coloured by it.
     """
-    import matplotlib as mpl
-
-    fig = Figure(figsize=(9.0, 4.0), layout="constrained")
+    fig = book_figure(8.0, 4.4)
     ax_a, ax_t = fig.subplots(1, 2)
     pct = cycles["percent"]
     cmap = mpl.colormaps["viridis"]
@@ -124,20 +126,20 @@ def fig_against_healthy(
         m, s = healthy[f"{col}_mean"], healthy[f"{col}_sd"]
         ax.fill_between(hp, m - s, m + s, color=HEALTHY_COLOR, alpha=0.25, lw=0)
         ax.plot(
-            hp, m, color=HEALTHY_COLOR, lw=2.0, label="healthy mean +- sd (Moreira 2021, 1 km/h)"
+            hp, m, color=HEALTHY_COLOR, lw=2.0, label="healthy mean ± sd (Moreira 2021, 1 km/h)"
         )
         ax.set_xlabel("gait cycle [%]")
     ax_a.set_ylabel("ankle angle [deg] (dorsiflexion +)")
     ax_t.set_ylabel("ankle moment [N m/kg] (plantarflexion +)")
-    ax_a.legend(loc="lower left")
+    fig.legend(*ax_a.get_legend_handles_labels(), loc="outside upper center")
     sm = mpl.cm.ScalarMappable(norm=norm, cmap=cmap)
-    fig.colorbar(sm, ax=ax_t, label="tau_lim of the cycle's block [N m]")
+    fig.colorbar(sm, ax=ax_t, label=f"{PARAM_MATH['tau_lim']} of the cycle's block [N m]")
     return fig
 
 
 def fig_effects(per_block: pd.DataFrame) -> Figure:
     """Block means of the true cycle quantities against the parameter that should drive them."""
-    fig = Figure(figsize=(9.0, 6.5), layout="constrained")
+    fig = book_figure(8.0, 6.5)
     axes = fig.subplots(2, 3).ravel()
     pairs = [
         ("d_plant", "drop_deg", "plantarflexion drop [deg]"),
@@ -152,14 +154,14 @@ def fig_effects(per_block: pd.DataFrame) -> Figure:
         ax.plot(x, y, "o", ms=4, color=PARAM_COLORS[p])
         r = np.corrcoef(x, y)[0, 1]
         ax.set_title(f"r = {r:+.2f}", fontsize=9)
-        ax.set_xlabel(f"{p} [{PARAMETER_UNITS[p]}]")
+        ax.set_xlabel(f"{PARAM_MATH[p]} [{PARAMETER_UNITS[p]}]")
         ax.set_ylabel(label)
     return fig
 
 
 def fig_ratings(blocks: pd.DataFrame) -> Figure:
     """Distribution of the ratings and their relation."""
-    fig = Figure(figsize=(9.0, 3.5), layout="constrained")
+    fig = book_figure(8.0, 3.6)
     ax_h, ax_s = fig.subplots(1, 2)
     bins = np.arange(-0.5, 11.0, 1.0)
     for name in ("comfort", "assistance"):
@@ -172,20 +174,21 @@ def fig_ratings(blocks: pd.DataFrame) -> Figure:
         )
     ax_h.set_xlabel("rating [0-10]")
     ax_h.set_ylabel("blocks")
-    ax_h.legend()
+    legend_beside(ax_h)
     jitter = np.linspace(-0.15, 0.15, len(blocks))
-    ax_s.scatter(
+    points = ax_s.scatter(
         blocks["assistance"].astype(float) + jitter,
         blocks["comfort"].astype(float) - jitter,
         c=blocks["tau_lim"],
         cmap="viridis",
+        norm=mpl.colors.Normalize(TABLE_5_2.tau_lim[0], TABLE_5_2.tau_lim[1]),
         s=18,
     )
-    ax_s.set_xlabel("perceived assistance")
-    ax_s.set_ylabel("comfort")
+    ax_s.set_xlabel("perceived assistance [0-10]")
+    ax_s.set_ylabel("comfort [0-10]")
     ax_s.set_xlim(-0.5, 10.5)
     ax_s.set_ylim(-0.5, 10.5)
-    ax_s.set_title("colour: tau_lim", fontsize=9)
+    fig.colorbar(points, ax=ax_s, label=f"{PARAM_MATH['tau_lim']} of the block [N m]")
     return fig
 
 
@@ -194,7 +197,7 @@ def fig_against_prosthesis(
 ) -> Figure:
     """Mean simulated torque per kg by tau_lim band against the Quesada et al. (2016)
     prosthesis-emulator profiles and the Falisse et al. healthy adult moment."""
-    fig = Figure(figsize=(8.0, 4.2), layout="constrained")
+    fig = book_figure(8.0, 4.2)
     ax = fig.subplots()
     pct = profiles["percent"].to_numpy(float)
     for i, c in enumerate(col for col in profiles.columns if col.startswith("quesada_")):
@@ -223,9 +226,9 @@ def fig_against_prosthesis(
                 cycles["torque_per_kg"][sel].mean(axis=0),
                 color=col,
                 lw=2,
-                label=f"simulated, tau_lim {lo}-{min(hi, 60)} N m",
+                label=f"simulated, {PARAM_MATH['tau_lim']} {lo}-{min(hi, 60)} N m",
             )
     ax.set_xlabel("gait cycle [%]")
     ax.set_ylabel("ankle moment [N m/kg] (plantarflexion +)")
-    ax.legend(fontsize=7)
+    legend_beside(ax)
     return fig

@@ -18,10 +18,19 @@ import numpy as np
 from matplotlib.figure import Figure
 from numpy.typing import NDArray
 
-from elsa_hitl.clinic.advice import Advice
+from elsa_hitl.clinic.advice import REWARD_LABEL, Advice
 from elsa_hitl.clinic.session import SessionBlock
 from elsa_hitl.device import PARAMETER_UNITS, TUNED_PARAMETERS
-from elsa_hitl.figures.style import HEALTHY_COLOR, PARAM_COLORS, SIM_COLOR, apply_style
+from elsa_hitl.figures.style import (
+    HEALTHY_COLOR,
+    PARAM_COLORS,
+    PARAM_MATH,
+    SIM_COLOR,
+    SVG_METADATA,
+    apply_style,
+    book_figure,
+    legend_beside,
+)
 from elsa_hitl.gait.features import FEATURE_NAMES, FEATURES
 
 
@@ -32,7 +41,8 @@ def fig_session_features(session: SessionBlock) -> Figure:
     ref = session.references.set_index("feature").loc[list(FEATURES)]
     values, sds = ref["value"].to_numpy(float), ref["sd"].to_numpy(float)
     units = [str(u) for u in ref["unit"]]
-    fig, axes = plt.subplots(1, 6, figsize=(10.0, 2.6))
+    fig = book_figure(8.0, 2.8)
+    axes = fig.subplots(1, 6)
     for i, (ax, f) in enumerate(zip(axes, FEATURES, strict=True)):
         v, sd = values[i], sds[i]
         ax.axhspan(v - sd, v + sd, color=HEALTHY_COLOR, alpha=0.2, lw=0)
@@ -47,14 +57,13 @@ def fig_session_features(session: SessionBlock) -> Figure:
         )
         ax.set_xticks([])
         ax.set_xlim(-1, 1)
-        ax.set_title(f"{f} [{units[i]}]", fontsize=9)
+        ax.set_title(f"${f[0]}_{f[1:]}$ [{units[i]}]", fontsize=9)
         ax.tick_params(labelsize=8)
     fig.suptitle(
-        f"{session.participant}, block {session.block}: features (blue, mean +- sd) against "
-        "the healthy reference (grey band, +- sd)",
+        f"{session.participant}, block {session.block}: features (blue, mean ± sd) against "
+        "the healthy reference (grey band, ± sd)",
         fontsize=9,
     )
-    fig.tight_layout()
     return fig
 
 
@@ -68,7 +77,8 @@ def fig_ensemble_intervals(
     parameters (dot) and the ensemble's level-interval of them (bar); one panel per parameter.
     params, model_next (n_blocks, 3); intervals (n_blocks, 2, 3); physical units."""
     apply_style()
-    fig, axes = plt.subplots(3, 1, figsize=(9.0, 6.5), sharex=True)
+    fig = book_figure(8.0, 6.5)
+    axes = fig.subplots(3, 1, sharex=True)
     x = np.arange(params.shape[0])
     for i, (ax, name) in enumerate(zip(axes, TUNED_PARAMETERS, strict=True)):
         lo, hi = intervals[:, 0, i], intervals[:, 1, i]
@@ -85,17 +95,16 @@ def fig_ensemble_intervals(
             x, model_next[:, i], "o", ms=3.5, color=PARAM_COLORS[name], label="recommended next"
         )
         ax.plot(x, params[:, i], "_", ms=7, color=HEALTHY_COLOR, label="walked")
-        ax.set_ylabel(f"{name}\n[{PARAMETER_UNITS[name]}]")
-    axes[0].legend(loc="upper left", bbox_to_anchor=(1.0, 1.0), fontsize=8)
+        ax.set_ylabel(f"{PARAM_MATH[name]}\n[{PARAMETER_UNITS[name]}]")
+    legend_beside(axes[0])
     axes[-1].set_xlabel("training block (simulated participant)")
     fig.suptitle("Recommendation from every block and its bootstrap interval", fontsize=11)
-    fig.tight_layout()
     return fig
 
 
 def _svg(fig: Figure) -> str:
     buf = io.StringIO()
-    fig.savefig(buf, format="svg", metadata={"Date": None})
+    fig.savefig(buf, format="svg", metadata=SVG_METADATA)
     plt.close(fig)
     text = buf.getvalue()
     return text[text.index("<svg") :]
@@ -139,6 +148,10 @@ def session_card(session: SessionBlock, advice: Advice, identity: dict[str, Any]
         for name, value in (("comfort", session.comfort), ("assistance", session.assistance))
     )
     level = f"{advice.level:.0%}"
+    notes = f"<p>Interval: {html.escape(advice.interval_origin)}.</p>"
+    reward = advice.reward_text(sep=" to ")
+    if reward is not None:
+        notes += f"<p>{REWARD_LABEL[0].upper()}{REWARD_LABEL[1:]}: {html.escape(reward)}.</p>"
     return f"""<!DOCTYPE html>
 <html lang="en"><head><meta charset="utf-8">
 <title>Session card: {html.escape(session.participant)}, block {session.block}</title>
@@ -160,6 +173,7 @@ svg {{ max-width: 100%; height: auto; }}
 <table><tr><th>parameter</th><th>unit</th><th>now</th><th>change</th><th>next</th>
 <th>{level} interval</th></tr>
 {_rows(advice)}</table>
+{notes}
 <div class="warn"><b>Warnings</b><ul>{warns}</ul></div>
 <h2>Identity</h2>
 <table>{ident}</table>

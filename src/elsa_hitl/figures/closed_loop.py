@@ -12,9 +12,10 @@ from collections.abc import Sequence
 import numpy as np
 import pandas as pd
 from matplotlib.figure import Figure
+from matplotlib.ticker import NullFormatter, PercentFormatter
 
 from elsa_hitl.device import TABLE_5_2, TUNED_PARAMETERS
-from elsa_hitl.figures.style import SIM_COLOR
+from elsa_hitl.figures.style import PARAM_MATH, SIM_COLOR, book_figure
 
 STRATEGY_COLORS = {
     "thesis_opi": "#d62728",
@@ -47,7 +48,7 @@ def _order(names: Sequence[str]) -> list[str]:
 def fig_cohort(members: pd.DataFrame, optima: pd.DataFrame) -> Figure:
     """The population (mass, speed, rating noise, preferred damping) and where each
     participant's true optimum p* lies in the box (three projections; hollow: on a bound)."""
-    fig = Figure(figsize=(11.0, 6.5), layout="constrained")
+    fig = book_figure(8.0, 6.2)
     axes = fig.subplots(2, 3)
     lo, hi = TABLE_5_2.lower, TABLE_5_2.upper
     interior = optima["interior"].astype(bool).to_numpy()
@@ -61,14 +62,24 @@ def fig_cohort(members: pd.DataFrame, optima: pd.DataFrame) -> Figure:
             (~interior, "none", "p* on a bound"),
         ):
             ax.scatter(x[mask], y[mask], s=40, facecolors=face, edgecolors=SIM_COLOR, label=label)
+        marked: list[tuple[float, float]] = []  # in fractions of the box
         for k in np.flatnonzero(hard):
-            ax.annotate("h", (x[k], y[k]), fontsize=7, xytext=(3, 3), textcoords="offset points")
+            u, w = (x[k] - lo[i]) / (hi[i] - lo[i]), (y[k] - lo[j]) / (hi[j] - lo[j])
+            if any(abs(u - a) < 0.06 and abs(w - b) < 0.08 for a, b in marked):
+                continue  # one mark where hard optima (nearly) coincide: no overprint
+            marked.append((u, w))
+            ax.annotate("h", (x[k], y[k]), fontsize=8, xytext=(3, 3), textcoords="offset points")
         ax.set_xlim(lo[i] - 0.03 * (hi[i] - lo[i]), hi[i] + 0.03 * (hi[i] - lo[i]))
         ax.set_ylim(lo[j] - 0.03 * (hi[j] - lo[j]), hi[j] + 0.03 * (hi[j] - lo[j]))
-        ax.set_xlabel(f"{TUNED_PARAMETERS[i]} [{UNITS[TUNED_PARAMETERS[i]]}]")
-        ax.set_ylabel(f"{TUNED_PARAMETERS[j]} [{UNITS[TUNED_PARAMETERS[j]]}]")
-    axes[0][0].legend(loc="best")
-    axes[0][1].set_title("true optima p* of J (h: hard participant: flat, narrow or noisy)")
+        ax.set_xlabel(f"{PARAM_MATH[TUNED_PARAMETERS[i]]} [{UNITS[TUNED_PARAMETERS[i]]}]")
+        ax.set_ylabel(f"{PARAM_MATH[TUNED_PARAMETERS[j]]} [{UNITS[TUNED_PARAMETERS[j]]}]")
+    fig.legend(*axes[0][0].get_legend_handles_labels(), loc="outside upper right", ncols=2)
+    fig.suptitle(
+        "True optima $p^*$ of $J$ (h: hard participant: flat, narrow or noisy)",
+        fontsize=10,
+        x=0.02,
+        ha="left",
+    )
     for ax, (col, label) in zip(
         axes[1],
         (
@@ -94,11 +105,11 @@ def _participant_traces(traces: pd.DataFrame, column: str) -> pd.DataFrame:
 def fig_regret_curves(traces: pd.DataFrame, threshold: float = 0.05) -> Figure:
     """Normalised regret of each strategy's recommendation after every block: median over
     participants (seed means) and the 25-75 % band; right: regret of the walked blocks."""
-    fig = Figure(figsize=(11.0, 4.5), layout="constrained")
+    fig = book_figure(8.0, 4.6)
     ax_rec, ax_walk = fig.subplots(1, 2, sharey=True)
     for ax, column, title in (
-        (ax_rec, "regret", "recommendation after block k"),
-        (ax_walk, "walked_regret", "block k as walked (what the user lives through)"),
+        (ax_rec, "regret", "recommendation\nafter block $k$"),
+        (ax_walk, "walked_regret", "block $k$ as walked\n(what the user lives through)"),
     ):
         table = _participant_traces(traces, column)
         for name in _order(list(traces["strategy"].unique())):
@@ -110,17 +121,17 @@ def fig_regret_curves(traces: pd.DataFrame, threshold: float = 0.05) -> Figure:
             ax.plot(k, med, color=color, label=STRATEGY_LABELS.get(name, name), lw=1.6)
             ax.fill_between(k, q1, q3, color=color, alpha=0.12, lw=0)
         ax.axhline(threshold, color="k", lw=0.8, ls=":")
-        ax.set_xlabel("block k")
-        ax.set_title(title)
+        ax.set_xlabel("block $k$")
+        ax.set_title(title, fontsize=10)
         ax.set_ylim(-0.02, 1.0)
     ax_rec.set_ylabel("normalised regret (median, 25-75 % band)")
-    ax_rec.legend(loc="upper right", ncol=2)
+    fig.legend(*ax_rec.get_legend_handles_labels(), loc="outside upper center", ncols=4)
     return fig
 
 
 def fig_final_regret(episodes: pd.DataFrame) -> Figure:
     """Final regret per strategy: one dot per participant (seed mean), box over them."""
-    fig = Figure(figsize=(9.0, 4.2), layout="constrained")
+    fig = book_figure(8.0, 4.2)
     ax = fig.subplots()
     per = episodes.groupby(["strategy", "member"])["final_regret"].mean()
     names = _order(list(episodes["strategy"].unique()))
@@ -135,7 +146,13 @@ def fig_final_regret(episodes: pd.DataFrame) -> Figure:
             color=STRATEGY_COLORS.get(n, "k"),
             zorder=3,
         )
-    ax.set_xticks(np.arange(len(names)), [STRATEGY_LABELS.get(n, n) for n in names], rotation=20)
+    ax.set_xticks(
+        np.arange(len(names)),
+        [STRATEGY_LABELS.get(n, n).replace(" (", "\n(") for n in names],
+        rotation=30,
+        ha="right",
+        rotation_mode="anchor",
+    )
     ax.set_ylabel("final normalised regret")
     ax.set_ylim(-0.02, 1.0)
     return fig
@@ -145,7 +162,7 @@ def fig_learning_curve(curve: pd.DataFrame, deployed: int = 10) -> Figure:
     """Thesis OPI trained offline on K random blocks: final regret after `deployed` greedy
     blocks (mean and bootstrap interval over participants) and the one-step improvement
     shares (deployed steps; offline from every training block)."""
-    fig = Figure(figsize=(11.0, 4.2), layout="constrained")
+    fig = book_figure(8.0, 4.2)
     ax_r, ax_s = fig.subplots(1, 2)
     K = curve["K"].to_numpy(float)
     ax_r.plot(K, curve["final_regret_mean"], "o-", color=STRATEGY_COLORS["thesis_opi"])
@@ -158,7 +175,8 @@ def fig_learning_curve(curve: pd.DataFrame, deployed: int = 10) -> Figure:
     )
     ax_r.set_xscale("log")
     ax_r.set_xticks(K, [str(int(k)) for k in K])
-    ax_r.set_xlabel("random blocks K before training")
+    ax_r.xaxis.set_minor_formatter(NullFormatter())  # within a decade, log minor ticks get labels
+    ax_r.set_xlabel("random blocks $K$ before training")
     ax_r.set_ylabel(f"final regret after {deployed} greedy blocks")
     ax_r.set_ylim(-0.02, 1.0)
     for col, label, style in (
@@ -170,8 +188,10 @@ def fig_learning_curve(curve: pd.DataFrame, deployed: int = 10) -> Figure:
     ax_s.axhline(0.5, color="k", lw=0.8, ls=":")
     ax_s.set_xscale("log")
     ax_s.set_xticks(K, [str(int(k)) for k in K])
-    ax_s.set_xlabel("random blocks K before training")
-    ax_s.set_ylabel("share of updates that improve the true J")
+    ax_s.xaxis.set_minor_formatter(NullFormatter())  # within a decade, log minor ticks get labels
+    ax_s.set_xlabel("random blocks $K$ before training")
+    ax_s.set_ylabel("share of updates that improve the true $J$")
     ax_s.set_ylim(0, 1)
-    ax_s.legend()
+    ax_s.yaxis.set_major_formatter(PercentFormatter(1.0))
+    fig.legend(*ax_s.get_legend_handles_labels(), loc="outside upper center", ncols=2)
     return fig

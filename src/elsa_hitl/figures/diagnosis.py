@@ -10,13 +10,13 @@ import numpy as np
 import pandas as pd
 from matplotlib.figure import Figure
 
-from elsa_hitl.figures.style import SIM_COLOR
+from elsa_hitl.figures.style import SIM_COLOR, book_figure, legend_beside
 
 
 def fig_curvature_trajectory(trajectory: pd.DataFrame, sdp_eps: float) -> Figure:
     """lambda_min(S_aa) over the policy-iteration steps of each mechanism experiment, on a
     log axis, with the SDP floor sdp_eps drawn."""
-    fig = Figure(figsize=(7.5, 4.2), layout="constrained")
+    fig = book_figure(8.0, 4.2)
     ax = fig.subplots()
     for label, part in trajectory.groupby("variant", sort=False):
         ax.plot(part["iteration"], part["lambda_min"], "o-", ms=3, label=str(label))
@@ -26,14 +26,30 @@ def fig_curvature_trajectory(trajectory: pd.DataFrame, sdp_eps: float) -> Figure
     ax.set_xlabel("policy-iteration step")
     ax.set_ylabel("$\\lambda_{min}(S_{aa})$ (normalised units)")
     ax.set_title("Curvature of Q in the action (simulated participant VP01)")
-    ax.legend(fontsize=8, loc="center right")
+    legend_beside(ax)
     return fig
+
+
+def _spread_out(x: np.ndarray, y: np.ndarray, first: int = 0, gap: float = 0.07) -> list[int]:
+    """Points to label so that no two labels overprint: `first`, then every point farther
+    than `gap` (in fractions of the data's range on each axis) from every labelled one."""
+
+    def unit(v: np.ndarray) -> np.ndarray:
+        span = float(np.nanmax(v) - np.nanmin(v)) or 1.0
+        return np.asarray((v - np.nanmin(v)) / span, dtype=float)
+
+    u, w = unit(x), unit(y)
+    chosen: list[int] = []
+    for k in [first, *(i for i in range(len(u)) if i != first)]:
+        if all(abs(u[k] - u[j]) > gap * 2.5 or abs(w[k] - w[j]) > gap for j in chosen):
+            chosen.append(k)
+    return chosen
 
 
 def fig_cohort_curvature(cohort: pd.DataFrame, sdp_eps: float) -> Figure:
     """Per participant: median lambda_min of the thesis OPI's S_aa against the median final
     regret of the closed-loop study (hollow: optimum on a bound of the box)."""
-    fig = Figure(figsize=(7.0, 4.2), layout="constrained")
+    fig = book_figure(7.5, 4.2)
     ax = fig.subplots()
     interior = cohort["optimum_interior"].astype(bool).to_numpy()
     x = np.maximum(cohort["lambda_min_median"].to_numpy(float), sdp_eps / 10)
@@ -46,21 +62,25 @@ def fig_cohort_curvature(cohort: pd.DataFrame, sdp_eps: float) -> Figure:
         edgecolor=SIM_COLOR,
         label="optimum on a bound",
     )
-    for xi, yi, name in zip(x, y, cohort["participant"], strict=True):
-        ax.annotate(str(name), (xi, yi), xytext=(3, 2), textcoords="offset points", fontsize=7)
+    for k in _spread_out(np.log10(x), y, first=list(cohort["participant"]).index("VP01")
+                         if "VP01" in set(cohort["participant"]) else 0):  # fmt: skip
+        name = cohort["participant"].iloc[k]
+        ax.annotate(
+            str(name), (x[k], y[k]), xytext=(3, 2), textcoords="offset points", fontsize=7.5
+        )
     ax.axvline(sdp_eps, color="k", ls=":", lw=1)
     ax.set_xscale("log")
     ax.set_xlabel("median $\\lambda_{min}(S_{aa})$ of the first model")
     ax.set_ylabel("median final regret (thesis OPI)")
     ax.set_title("Virtual cohort (simulated): curvature and regret")
-    ax.legend(fontsize=8, loc="upper right")
+    legend_beside(ax)
     return fig
 
 
 def fig_one_step(table: pd.DataFrame, labels: dict[str, str]) -> Figure:
     """J at every block's parameters (x) against J at each model's one-step recommendation
     from that block (y), one panel per model; above the diagonal: improved."""
-    fig = Figure(figsize=(10.0, 4.2), layout="constrained")
+    fig = book_figure(8.0, 4.4)
     axes = fig.subplots(1, len(labels), sharex=True, sharey=True, squeeze=False)[0]
     x = table["J"].to_numpy(float)
     for ax, (key, title) in zip(axes, labels.items(), strict=True):
@@ -70,9 +90,9 @@ def fig_one_step(table: pd.DataFrame, labels: dict[str, str]) -> Figure:
         ax.scatter(x[~better], y[~better], s=14, color="#d62728", label="worse")
         lim = [np.nanmin([x, y]), np.nanmax([x, y])]
         ax.plot(lim, lim, "k:", lw=1)
-        ax.set_title(f"{title}: {int(better.sum())} of {len(x)} blocks improve")
-        ax.set_xlabel("true J at the block's parameters")
-    axes[0].set_ylabel("true J at the recommendation")
-    axes[0].legend(fontsize=8, loc="lower right")
+        ax.set_title(f"{title}: {int(better.sum())} of {len(x)} blocks improve", fontsize=10)
+        ax.set_xlabel("true $J$ at the block's parameters")
+    axes[0].set_ylabel("true $J$ at the recommendation")
+    fig.legend(*axes[0].get_legend_handles_labels(), loc="outside right upper")
     fig.suptitle("One-step recommendations on the simulated participant VP01", fontsize=11)
     return fig

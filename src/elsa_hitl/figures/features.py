@@ -7,7 +7,15 @@ import pandas as pd
 from matplotlib.figure import Figure
 
 from elsa_hitl.device import PARAMETER_UNITS, TUNED_PARAMETERS
-from elsa_hitl.figures.style import FSM_COLORS, FSM_LABELS, HEALTHY_COLOR, PARAM_COLORS, SIM_COLOR
+from elsa_hitl.figures.style import (
+    FSM_COLORS,
+    FSM_LABELS,
+    HEALTHY_COLOR,
+    PARAM_COLORS,
+    PARAM_MATH,
+    SIM_COLOR,
+    book_figure,
+)
 from elsa_hitl.gait.extract import REASONS
 from elsa_hitl.gait.features import FEATURE_NAMES, FEATURE_UNITS, FEATURES
 from elsa_hitl.gait.references import stride_events
@@ -30,7 +38,7 @@ def fig_5_1(table: pd.DataFrame, cycle: pd.Series) -> Figure:
     tau = part["ankle_torque_nm"].to_numpy(float)
     vel = part["ankle_velocity_dps"].to_numpy(float)
     fsm = part["fsm_state"].to_numpy(dtype=float, na_value=np.nan)
-    fig = Figure(figsize=(8.0, 6.5), layout="constrained")
+    fig = book_figure(8.0, 6.8)
     axes = fig.subplots(3, 1, sharex=True)
     series = (
         (ang, "ankle angle [deg]\n(dorsiflexion +)"),
@@ -66,11 +74,16 @@ def fig_5_1(table: pd.DataFrame, cycle: pd.Series) -> Figure:
         )
     axes[2].axhline(0, color="k", lw=0.6)
     axes[2].set_xlabel("time from heel strike [s]")
-    axes[1].legend(loc="upper left", ncols=3)
     fig.suptitle(
         f"Figure 5.1 - block {int(cycle['block'])}, cycle {int(cycle['cycle'])}: "
-        f"f1 = {cycle['f1']:.1f} deg, f2 = {cycle['f2']:.2f} s, f4 = {cycle['f4']:.2f} s, "
-        f"f5 = {cycle['f5']:.0f} N m, f6 = {cycle['f6']:.1f} J"
+        f"$f_1$ = {cycle['f1']:.1f} deg, $f_2$ = {cycle['f2']:.2f} s, "
+        f"$f_4$ = {cycle['f4']:.2f} s, $f_5$ = {cycle['f5']:.0f} N m, $f_6$ = {cycle['f6']:.1f} J"
+    )
+    fig.legend(
+        *axes[1].get_legend_handles_labels(),
+        loc="outside right center",
+        ncols=1,
+        title="FSM state (shaded)",
     )
     return fig
 
@@ -78,7 +91,7 @@ def fig_5_1(table: pd.DataFrame, cycle: pd.Series) -> Figure:
 def fig_feature_distributions(cycles: pd.DataFrame) -> Figure:
     """Valid-cycle distributions of f1-f6 per block (box plots in walking order)."""
     valid = cycles[cycles["valid"]]
-    fig = Figure(figsize=(10.0, 8.0), layout="constrained")
+    fig = book_figure(8.0, 7.5)
     axes = fig.subplots(3, 2, sharex=True).ravel()
     blocks = sorted(valid["block"].unique())
     for ax, f in zip(axes, FEATURES, strict=True):
@@ -86,7 +99,7 @@ def fig_feature_distributions(cycles: pd.DataFrame) -> Figure:
         ax.boxplot(
             data, positions=blocks, widths=0.6, showfliers=False, medianprops={"color": SIM_COLOR}
         )
-        ax.set_ylabel(f"{f} [{FEATURE_UNITS[f]}]")
+        ax.set_ylabel(f"${f[0]}_{f[1:]}$ [{FEATURE_UNITS[f]}]")
         ax.set_title(FEATURE_NAMES[f], fontsize=9)
     for ax in axes[-2:]:
         ax.set_xlabel("block")
@@ -97,7 +110,7 @@ def fig_feature_distributions(cycles: pd.DataFrame) -> Figure:
 
 def fig_features_vs_parameters(blocks: pd.DataFrame) -> Figure:
     """Block means of every feature against every tuned parameter, with Pearson r."""
-    fig = Figure(figsize=(10.0, 12.0), layout="constrained")
+    fig = book_figure(8.0, 11.0)
     axes = fig.subplots(len(FEATURES), 3)
     for i, f in enumerate(FEATURES):
         y = blocks[f"{f}_mean"].to_numpy(float)
@@ -111,9 +124,9 @@ def fig_features_vs_parameters(blocks: pd.DataFrame) -> Figure:
                 f"r = {r:+.2f}", fontsize=8, fontweight="bold" if abs(r) > 0.7 else "normal"
             )
             if i == len(FEATURES) - 1:
-                ax.set_xlabel(f"{p} [{PARAMETER_UNITS[p]}]")
+                ax.set_xlabel(f"{PARAM_MATH[p]} [{PARAMETER_UNITS[p]}]")
             if j == 0:
-                ax.set_ylabel(f"{f} [{FEATURE_UNITS[f]}]")
+                ax.set_ylabel(f"${f[0]}_{f[1:]}$ [{FEATURE_UNITS[f]}]")
     return fig
 
 
@@ -121,7 +134,7 @@ def fig_rejections(cycles: pd.DataFrame) -> Figure:
     """Rejected cycles by reason."""
     counts = cycles["reject_reason"].value_counts()
     values = [int(counts.get(r, 0)) for r in REASONS]
-    fig = Figure(figsize=(8.0, 3.2), layout="constrained")
+    fig = book_figure(8.0, 3.2)
     ax = fig.subplots()
     bars = ax.barh(list(REASONS), values, color=SIM_COLOR)
     ax.bar_label(bars, padding=2, fontsize=8)
@@ -141,7 +154,7 @@ def fig_2_1(healthy: pd.DataFrame) -> Figure:
     grf = healthy["grf_z_per_bw_mean"].to_numpy(float)
     e = stride_events(pct, ang, mom)
     toe = float(pct[(pct > 30) & (grf < 0.02)][0])
-    fig = Figure(figsize=(8.0, 4.2), layout="constrained")
+    fig = book_figure(8.0, 4.2)
     ax = fig.subplots()
     ax.axvspan(0, toe, color="#f2f2f2", lw=0)
     ax.text(toe / 2, 0.02, "stance", transform=ax.get_xaxis_transform(), ha="center", fontsize=9)
@@ -169,7 +182,7 @@ def fig_2_1(healthy: pd.DataFrame) -> Figure:
         )
     rom = ang.max() - ang.min()
     ax.set_title(
-        "Figure 2.1 - healthy ankle angle, Moreira et al. 2021 P1 at 1 km/h (mean +- sd); "
+        "Figure 2.1 - healthy ankle angle, Moreira et al. 2021 P1 at 1 km/h (mean ± sd); "
         f"RoM {rom:.0f} deg"
     )
     ax.set_xlabel("gait cycle [%]")
@@ -179,14 +192,14 @@ def fig_2_1(healthy: pd.DataFrame) -> Figure:
 
 def fig_blocks_vs_references(blocks: pd.DataFrame, refs: pd.DataFrame) -> Figure:
     """Per-block feature means of the participant against the reference mean +- sd."""
-    fig = Figure(figsize=(10.0, 7.5), layout="constrained")
+    fig = book_figure(8.0, 7.5)
     axes = fig.subplots(3, 2, sharex=True).ravel()
     value = dict(zip(refs["feature"], refs["value"].astype(float), strict=True))
     spread = dict(zip(refs["feature"], refs["sd"].astype(float), strict=True))
     for ax, f in zip(axes, FEATURES, strict=True):
         v, s = value[f], spread[f]
         ax.axhspan(v - s, v + s, color=HEALTHY_COLOR, alpha=0.2, lw=0)
-        ax.axhline(v, color=HEALTHY_COLOR, lw=1.5, label="healthy reference +- sd")
+        ax.axhline(v, color=HEALTHY_COLOR, lw=1.5, label="healthy reference ± sd")
         ax.errorbar(
             blocks["block"],
             blocks[f"{f}_mean"],
@@ -195,11 +208,11 @@ def fig_blocks_vs_references(blocks: pd.DataFrame, refs: pd.DataFrame) -> Figure
             ms=3,
             lw=0.8,
             color=SIM_COLOR,
-            label="block mean +- sd",
+            label="block mean ± sd",
         )
-        ax.set_ylabel(f"{f} [{FEATURE_UNITS[f]}]")
+        ax.set_ylabel(f"${f[0]}_{f[1:]}$ [{FEATURE_UNITS[f]}]")
         ax.set_title(FEATURE_NAMES[f], fontsize=9)
-    axes[0].legend(loc="best")
+    fig.legend(*axes[0].get_legend_handles_labels(), loc="outside upper center", ncols=2)
     for ax in axes[-2:]:
         ax.set_xlabel("block")
     return fig

@@ -65,7 +65,7 @@ class OPIConfig:
     state: Literal[
         "features", "features+parameters", "parameters", "post_decision", "features+post_decision"
     ] = "features"
-    """What the Q-function sees (mu of Eq. 6.1 and its variants; design decision 10):
+    """What the Q-function sees (mu of Eq. 6.1 and its variants; docs/decisions.md decision 14):
     'features': mu = [1; s; a], the thesis (s = f - f_ref of the cycle);
     'features+parameters': mu = [1; s; p; a], the block's parameters p added to the state;
     'parameters': mu = [1; p; a];

@@ -146,7 +146,7 @@ def checks_table(checks: list[Check]) -> pd.DataFrame:
         {
             "quantity": [c.name for c in checks],
             "target": [c.target for c in checks],
-            "this run": [round(c.value, 3) for c in checks],
+            "this run": [f"{c.value:.3g}" for c in checks],
             "within": ["yes" if c.ok else "NO" for c in checks],
         }
     )
@@ -180,14 +180,14 @@ def prosthesis_shape_checks(
     return [
         Check(
             "push-off torque peak at high tau_lim [% of cycle]",
-            f"{lo_p:.0f}-{hi_p:.0f} (Quesada 2016)",
+            f"{lo_p - 3:.0f}-{hi_p + 3:.0f} (Quesada 2016: {lo_p:.0f}-{hi_p:.0f}, +- 3)",
             peak,
             lo_p - 3,
             hi_p + 3,
         ),
         Check(
             "push-off torque back below 5 % of peak [% of cycle]",
-            f"{lo_e:.0f}-{hi_e:.0f} (Quesada 2016)",
+            f"{lo_e - 3:.0f}-{hi_e + 3:.0f} (Quesada 2016: {lo_e:.0f}-{hi_e:.0f}, +- 3)",
             end,
             lo_e - 3,
             hi_e + 3,

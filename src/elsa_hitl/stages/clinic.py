@@ -31,6 +31,7 @@ from elsa_hitl.clinic import (
     model_hash,
     session_block,
 )
+from elsa_hitl.clinic.calibration import cohort_calibration
 from elsa_hitl.gait.extract import extract_settings
 from elsa_hitl.learn.opi import OPIModel
 from elsa_hitl.learn.transitions import TransitionSet, load_transition_set
@@ -49,8 +50,8 @@ class ClinicResult(NamedTuple):
     sessions: list[SessionBlock]
     advice: list[Advice]
     data_intervals: FloatArray
-    """The ensemble's level-interval of the next parameters from every training block's mean
-    state, physical units, (n_blocks, 2, 3)."""
+    """The ensemble's level-interval (calibrated when the cohort calibration applies) of the
+    next parameters from every training block's mean state, physical units, (n_blocks, 2, 3)."""
     model_next: FloatArray
     """The model's own next parameters from every training block, (n_blocks, 3)."""
 
@@ -77,7 +78,16 @@ def run_clinic(
     folder = base / "models" / "default_opi"
     model = OPIModel.load(folder)
     data = load_transition_set(base / "transitions")
-    ensemble = fit_ensemble(model, data, resamples, seed, model_hash(folder), progress)
+    ensemble = fit_ensemble(
+        model,
+        data,
+        resamples,
+        seed,
+        model_hash(folder),
+        progress,
+        reward=True,
+        calibration=cohort_calibration(base / "calibration"),
+    )
     ensemble.save(base / "clinic")
     coverage = Coverage.of(data, model.normalisers.action_scale)
     settings = AdviceSettings(level, support_distance, min_cycles_per_block)
@@ -99,12 +109,12 @@ def run_clinic(
         {a.participant: round_metrics(a.record()) for a in advice},
     )
     (base / "clinic" / "recommendation.md").write_text(
-        landing_markdown(advice[0], "the default OPI configuration, data/models/default_opi")
+        landing_markdown(advice[0], "default OPI, data/models/default_opi")
     )
     intervals, own = [], []
     for b, states in enumerate(data.states):
         s, p = states.mean(axis=0), data.params[b]
-        intervals.append(ensemble.interval(s, p, level))
+        intervals.append(ensemble.parameter_interval(s, p, level))
         own.append(p + model.recommend(s, p))
     return ClinicResult(
         model, ensemble, coverage, data, sessions, advice, np.stack(intervals), np.stack(own)

@@ -1,7 +1,7 @@
 """Stage `default_opi`: the project's default OPI configuration beside the thesis's.
 
 The default (params.yaml `default_opi`, chosen on the virtual cohort: docs/decisions.md,
-design decision 10) is trained on the default participant's transitions
+decision 14) is trained on the default participant's transitions
 (data/transitions) like the thesis-faithful baseline of the `train` stage, validated with the
 same checks including the four failure checks, and both models' one-step recommendations from
 every block are scored on the participant's noise-free objective when the data are the

@@ -36,6 +36,7 @@ from elsa_hitl.clinic import (
     model_hash,
     session_block,
 )
+from elsa_hitl.clinic.calibration import cohort_calibration
 from elsa_hitl.device import TUNED_PARAMETERS
 from elsa_hitl.gait.extract import ExtractSettings, block_summary, extract_participant
 from elsa_hitl.learn.config import OPIConfig
@@ -145,7 +146,16 @@ def run_participant(
     model = train(data, config)
     model.save(out / "model")
     checked = validate(model, data, validation)
-    ensemble = fit_ensemble(model, data, resamples, seed, model_hash(out / "model"), progress)
+    ensemble = fit_ensemble(
+        model,
+        data,
+        resamples,
+        seed,
+        model_hash(out / "model"),
+        progress,
+        reward=True,
+        calibration=cohort_calibration(data_root(root) / "calibration"),
+    )
     ensemble.save(out / "ensemble")
     coverage = Coverage.of(data, model.normalisers.action_scale)
     session = session_block(

@@ -112,14 +112,9 @@ def test_scs_fallback_when_clarabel_fails(monkeypatch):
     )
     S_ref, name = solve_evaluation(g.G, g.lin, g.n_pairs, cfg)
     assert name == "CLARABEL"
-    real_solve = cp.Problem.solve
+    from elsa_hitl.learn.opi import evaluation
 
-    def failing(self, *args, **kwargs):
-        if kwargs.get("solver") == "CLARABEL":
-            raise cp.error.SolverError("simulated CLARABEL failure")
-        return real_solve(self, *args, **kwargs)
-
-    monkeypatch.setattr(cp.Problem, "solve", failing)
+    monkeypatch.setattr(evaluation, "_solve_clarabel", lambda *a: (None, "NumericalError"))
     S_scs, name = solve_evaluation(g.G, g.lin, g.n_pairs, cfg)
     assert name.startswith("SCS")  # may report its reduced accuracy; S checked next
     assert np.linalg.norm(S_scs - S_ref) <= 1e-3 * np.linalg.norm(S_ref)
@@ -139,3 +134,37 @@ def test_cached_evaluation_problem_takes_new_data_each_solve():
     )
     assert not np.allclose(a, b, rtol=1e-3)
     assert np.allclose(a, a_again, rtol=1e-8, atol=1e-10)
+
+
+def test_direct_clarabel_solves_the_problem_cvxpy_states():
+    """The evaluation SDP handed to Clarabel in its own conic form has the optimum of the
+    same problem written in cvxpy (independent formulation: sum of squares, PSD constraint)."""
+    cfg = OPIConfig()
+    n, p = cfg.n_mu, cfg.n_mu * (cfg.n_mu + 1) // 2
+    rng = np.random.default_rng(4)
+    for _ in range(3):
+        X = rng.normal(size=(300, p))
+        lin = 30.0 * rng.normal(size=p)
+        S_direct, name = solve_evaluation(X.T @ X, lin, 300, cfg)
+        assert name == "CLARABEL"
+        theta = cp.Variable(p)
+        S = cp.reshape(
+            cp.hstack([theta[_slot(i, j, n)] for i in range(n) for j in range(n)]),
+            (n, n),
+            order="C",
+        )
+        obj = cp.sum_squares(X @ theta) / 300 + 2 * (lin / 300) @ theta
+        prob = cp.Problem(
+            cp.Minimize(obj), [(S[7:, 7:] + S[7:, 7:].T) / 2 >> cfg.sdp_eps * np.eye(3)]
+        )
+        prob.solve(solver="SCS", eps_abs=1e-10, eps_rel=1e-10, max_iters=100_000)
+        th = matrix_to_theta(S_direct)
+        f_direct = float(np.sum((X @ th) ** 2) / 300 + 2 * (lin / 300) @ th)
+        assert f_direct == pytest.approx(prob.value, rel=1e-6, abs=1e-8)
+        assert np.linalg.eigvalsh(S_direct[7:, 7:]).min() >= cfg.sdp_eps * (1 - 1e-6)
+
+
+def _slot(i: int, j: int, n: int) -> int:
+    """Index of S[i, j] in theta (upper triangle, row by row)."""
+    r, c = np.triu_indices(n)
+    return int(np.flatnonzero((r == min(i, j)) & (c == max(i, j)))[0])

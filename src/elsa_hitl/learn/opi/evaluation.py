@@ -41,7 +41,7 @@ from elsa_hitl.learn.opi.quadratic import (
     svec_weights,
     theta_to_matrix,
 )
-from elsa_hitl.learn.opi.scaling import Normalisers, block_mu
+from elsa_hitl.learn.opi.scaling import Normalisers, block_mu, q_mu
 from elsa_hitl.learn.transitions import TransitionSet
 
 if TYPE_CHECKING:  # cvxpy is imported where an SDP is built or solved: a process that only
@@ -133,33 +133,37 @@ class Gram:
 
 @dataclass(frozen=True)
 class CurrentSums:
-    """Per real transition t (current block k): the policy-independent sums over i of
-    x_i x_i^T (55, 55), x_i (55,), x_i rho_i (55,), rho_i, rho_i^2, and n_k."""
+    """The policy-independent half of the Gram sums, per real transition t (current block k):
+    sum_i x_i (T, 55), sum_i rho_i (T,) and n_k (T,), with the terms that do not involve the
+    next block already summed over t: sum_t n_j sum_i x_i x_i^T (55, 55), sum_t n_j sum_i
+    x_i rho_i (55,) and sum_t n_j sum_i rho_i^2 (n_j the size of t's next block)."""
 
-    xx: list[FloatArray]
-    xsum: list[FloatArray]
-    xrho: list[FloatArray]
-    rho_sum: list[float]
-    rho_sq: list[float]
-    n: list[int]
+    xsum: FloatArray
+    rho_sum: FloatArray
+    n: NDArray[np.int64]
+    xx_weighted: FloatArray
+    xrho_weighted: FloatArray
+    rho_sq_weighted: float
 
 
 def current_sums(
     data: TransitionSet, norm: Normalisers, costs: CostModel, config: OPIConfig
 ) -> CurrentSums:
     """The current-block half of the Gram sums; computed once per training run."""
-    out: CurrentSums = CurrentSums([], [], [], [], [], [])
     a_t = norm.actions(data.actions)
-    for t, (k, _) in enumerate(data.pairs):
+    p = config.n_mu * (config.n_mu + 1) // 2
+    xsum, rho_sum, n = np.zeros((len(data.pairs), p)), np.zeros(len(data.pairs)), []
+    xx, xrho, rho_sq = np.zeros((p, p)), np.zeros(p), 0.0
+    for t, (k, j) in enumerate(data.pairs):
         x = current_features(data, k, a_t[t], norm, config)
         rho = costs.rho(t, k)
-        out.xx.append(x.T @ x)
-        out.xsum.append(x.sum(axis=0))
-        out.xrho.append(x.T @ rho)
-        out.rho_sum.append(float(rho.sum()))
-        out.rho_sq.append(float(rho @ rho))
-        out.n.append(len(data.states[k]))
-    return out
+        nj = len(data.states[j])
+        xx += nj * (x.T @ x)
+        xrho += nj * (x.T @ rho)
+        rho_sq += nj * float(rho @ rho)
+        xsum[t], rho_sum[t] = x.sum(axis=0), float(rho.sum())
+        n.append(len(data.states[k]))
+    return CurrentSums(xsum, rho_sum, np.asarray(n, dtype=np.int64), xx, xrho, rho_sq)
 
 
 def gram(
@@ -175,34 +179,47 @@ def gram(
     For one block pair, with n_i, n_j states, sum_ij (x_i.th + rho_i - gamma y_j.th - q_j)^2
     expands into n_j sum x x^T + n_i gamma^2 sum y y^T - gamma (sum x)(sum y)^T - transpose
     (quadratic), n_j sum x rho + n_i gamma sum y q - sum x sum q - gamma sum y sum rho (linear)
-    and n_j sum rho^2 + n_i sum q^2 - 2 sum rho sum q (constant); kept as one function so the
-    three lines read as that expansion.
+    and n_j sum rho^2 + n_i sum q^2 - 2 sum rho sum q (constant). Summed over the real
+    transitions t = (k, j): the n_j terms are policy-independent (`current_sums`); the n_i
+    terms weight each next block b's sums by w_b = sum of n_k over the transitions into b, so
+    the whole next-state half is one pass over the states of the next blocks (features y of
+    mu(s_j, pi(s_j)) for all of them at once) and a few matrix products.
 
     next_actions[b] holds pi(s_j) (normalised) for the states of block b, shape (n_b, 3);
     `current` (from current_sums) saves recomputing the policy-independent half.
     """
     cur = current or current_sums(data, norm, costs, config)
-    n = config.n_mu
-    p = n * (n + 1) // 2
-    G = np.zeros((p, p))
-    lvec = np.zeros(p)
-    c = 0.0
-    pairs = 0
     gamma = config.gamma
-    y_cache: dict[int, tuple[FloatArray, FloatArray, FloatArray, float, float]] = {}
-    for t, (_, j) in enumerate(data.pairs):
-        if j not in y_cache:
-            y = features_of(block_mu(data, j, next_actions[j], norm, config))
-            q = costs.q(j)
-            y_cache[j] = (y.T @ y, y.sum(axis=0), y.T @ q, float(q.sum()), float(q @ q))
-        yy, ysum, yq, qsum, qq = y_cache[j]
-        ni, nj = cur.n[t], len(data.states[j])
-        xsum, rsum = cur.xsum[t], cur.rho_sum[t]
-        cross = np.outer(xsum, ysum)
-        G += nj * cur.xx[t] + ni * gamma**2 * yy - gamma * (cross + cross.T)
-        lvec += nj * cur.xrho[t] + ni * gamma * yq - xsum * qsum - gamma * ysum * rsum
-        c += nj * cur.rho_sq[t] + ni * qq - 2.0 * rsum * qsum
-        pairs += ni * nj
+    nxt = np.asarray(data.pairs[:, 1], dtype=np.int64)
+    blocks, into = np.unique(nxt, return_inverse=True)  # the next blocks; t -> its index
+    sizes = np.array([len(data.states[b]) for b in blocks])
+    y = features_of(
+        q_mu(
+            np.vstack([data.states[b] for b in blocks]),
+            np.repeat(np.asarray(data.params, dtype=float)[blocks], sizes, axis=0),
+            np.vstack([next_actions[b] for b in blocks]),
+            norm,
+            config,
+        )
+    )
+    q = np.concatenate([costs.q(int(b)) for b in blocks])
+    member = np.repeat(np.arange(len(blocks)), sizes)
+    if not sizes.all():
+        raise ValueError("gram: a next block without states (train on trainable data only)")
+    starts = np.concatenate([[0], np.cumsum(sizes)[:-1]])  # each next block's states, in order
+
+    def per_block(values: FloatArray) -> FloatArray:
+        return np.asarray(np.add.reduceat(values, starts, axis=0), dtype=float)
+
+    ysum, yq, qsum, qq = per_block(y), per_block(y * q[:, None]), per_block(q), per_block(q * q)
+    w = np.bincount(into, weights=cur.n.astype(float), minlength=len(blocks))  # (B,)
+    ys_t, qs_t = ysum[into], qsum[into]  # per transition
+    cross = cur.xsum.T @ ys_t
+    yw = y * np.sqrt(w)[member][:, None]  # sum_b w_b Y_b^T Y_b = yw^T yw, exactly symmetric
+    G = cur.xx_weighted + gamma**2 * (yw.T @ yw) - gamma * (cross + cross.T)
+    lvec = cur.xrho_weighted + gamma * (w @ yq) - cur.xsum.T @ qs_t - gamma * (ys_t.T @ cur.rho_sum)
+    c = cur.rho_sq_weighted + float(w @ qq) - 2.0 * float(cur.rho_sum @ qs_t)
+    pairs = int(cur.n @ sizes[into])
     return Gram(G, lvec, c, pairs)
 
 
@@ -246,6 +263,67 @@ def _evaluation_problem(n: int, actions: tuple[int, int], sdp_eps: float) -> _Ev
     return _EvaluationProblem(cp.Problem(objective, constraints), theta, root, lin)
 
 
+@functools.lru_cache(maxsize=16)
+def _psd_constraint(n: int, actions: tuple[int, int]) -> tuple[Any, FloatArray]:
+    """Clarabel's A (sparse, -`_psd_rows`) and svec(I) of the action block's PSD cone."""
+    from scipy import sparse
+
+    d = actions[1] - actions[0]
+    eye = np.array([1.0 if row == col else 0.0 for col in range(d) for row in range(col + 1)])
+    return sparse.csc_matrix(-_psd_rows(n, actions)), eye
+
+
+def _psd_rows(n: int, actions: tuple[int, int]) -> FloatArray:
+    """A (m, p) with A theta = Clarabel's scaled svec of S_aa(theta): the upper triangle of
+    the action block by columns, off-diagonal entries times sqrt(2) (PSDTriangleConeT)."""
+    r, c = np.triu_indices(n)
+    a0, a1 = actions
+    d = a1 - a0
+    rows = []
+    for col in range(d):
+        for row in range(col + 1):
+            i, j = a0 + row, a0 + col
+            e = np.zeros(r.size)
+            e[int(np.flatnonzero((r == min(i, j)) & (c == max(i, j)))[0])] = (
+                1.0 if row == col else np.sqrt(2.0)
+            )
+            rows.append(e)
+    return np.array(rows)
+
+
+def _solve_clarabel(
+    P: FloatArray, lin: FloatArray, n: int, actions: tuple[int, int], sdp_eps: float
+) -> tuple[FloatArray | None, str]:
+    """The evaluation SDP handed to Clarabel directly (its own conic form, no modelling
+    layer): min 1/2 theta^T (2P) theta + (2 l)^T theta  s.t.  svec(S_aa - eps I) in the PSD
+    cone, i.e. -A theta + s = -eps svec(I), s in K. cvxpy's canonicalisation of the same
+    problem cost more than the solve itself (bench_ablation). Returns theta (None when not
+    solved) and the status: "optimal", "inaccurate" or Clarabel's status name."""
+    import clarabel
+    from scipy import sparse
+
+    A, eye = _psd_constraint(n, actions)
+    settings = clarabel.DefaultSettings()
+    settings.verbose = False
+    for key, value in SOLVER_OPTIONS["CLARABEL"].items():
+        setattr(settings, key, value)
+    solver = clarabel.DefaultSolver(
+        sparse.csc_matrix(np.triu(2.0 * P)),
+        2.0 * lin,
+        A,
+        -sdp_eps * eye,
+        [clarabel.PSDTriangleConeT(actions[1] - actions[0])],
+        settings,
+    )
+    solution = solver.solve()
+    status = str(solution.status)
+    if status == "Solved":
+        return np.asarray(solution.x, dtype=float), "optimal"
+    if status == "AlmostSolved":
+        return np.asarray(solution.x, dtype=float), "inaccurate"
+    return None, status
+
+
 def gram_root(P: FloatArray) -> FloatArray:
     """R (p, p) with R^T R = P for a symmetric PSD P, from its eigendecomposition (a Gram
     matrix can be singular, where Cholesky fails; round-off negatives are set to 0)."""
@@ -268,17 +346,26 @@ def solve_evaluation(
     that succeeded, suffixed " (inaccurate)" when it reached only its reduced accuracy
     (cvxpy's OPTIMAL_INACCURATE, accepted); raises SolverError when all fail.
     """
-    import cvxpy as cp
-
     n = config.n_mu
     scale = 1.0 / max(n_pairs, 1)
     P = (G + config.lambda_reg * np.diag(svec_weights(n))) * scale
+    P = (P + P.T) / 2.0
     _, _, aa = mu_layout(config)
-    ev = _evaluation_problem(n, (int(aa.start), int(aa.stop)), float(config.sdp_eps))
-    ev.root.value = gram_root((P + P.T) / 2.0)
-    ev.lin.value = lvec * scale
+    actions = (int(aa.start), int(aa.stop))
     errors = []
     for name in solvers or config.solvers:
+        if name == "CLARABEL":  # directly: the modelling layer is the slow part
+            theta, status = _solve_clarabel(P, lvec * scale, n, actions, float(config.sdp_eps))
+            if theta is not None:
+                label = name if status == "optimal" else f"{name} (inaccurate)"
+                return theta_to_matrix(theta, n), label
+            errors.append(f"{name}: status {status}")
+            continue
+        import cvxpy as cp
+
+        ev = _evaluation_problem(n, actions, float(config.sdp_eps))
+        ev.root.value = gram_root(P)
+        ev.lin.value = lvec * scale
         try:
             with warnings.catch_warnings():  # reported through the returned name instead
                 warnings.filterwarnings("ignore", message="Solution may be inaccurate")

@@ -22,18 +22,25 @@ FloatArray = NDArray[np.float64]
 
 _FACES = np.array(list(itertools.product((0, 1, 2), repeat=3)))
 """The 27 faces of a 3-D box: per coordinate 0 free, 1 at the lower, 2 at the upper bound."""
+_FREE_SETS, _FACE_SET = np.unique(_FACES == 0, axis=0, return_inverse=True)
+"""The 8 sets of free coordinates, and the set of each face (faces differ in where the fixed
+coordinates sit, not in the map of the free ones)."""
+_AT_LOWER = (_FACES == 1).astype(float)[:, :, None]
+_AT_UPPER = (_FACES == 2).astype(float)[:, :, None]
+"""(27, 3, 1): which coordinates each face fixes at the lower / the upper bound."""
 
 
 def _face_maps(Saa: FloatArray) -> FloatArray:
     """Per face f, M_f (d, d) = -E_F S_FF^-1 E_F^T for its free coordinates F, so that the
-    face's stationary point is a = a_fix + M_f (lin + S_aa a_fix); shape (27, d, d)."""
+    face's stationary point is a = a_fix + M_f (lin + S_aa a_fix); shape (27, d, d). One
+    inverse per set of free coordinates (7 of them; none for the vertices)."""
     d = Saa.shape[0]
-    maps = np.zeros((len(_FACES), d, d))
-    for f, code in enumerate(_FACES):
-        free = np.flatnonzero(code == 0)
+    maps = np.zeros((len(_FREE_SETS), d, d))
+    for k, mask in enumerate(_FREE_SETS):
+        free = np.flatnonzero(mask)
         if free.size:
-            maps[f][np.ix_(free, free)] = -np.linalg.inv(Saa[np.ix_(free, free)])
-    return maps
+            maps[k][np.ix_(free, free)] = -np.linalg.inv(Saa[np.ix_(free, free)])
+    return maps[_FACE_SET.ravel()]
 
 
 def greedy_actions(
@@ -58,26 +65,21 @@ def greedy_actions(
     if config.n_actions != _FACES.shape[1]:
         raise ValueError(f"greedy_actions handles 3 actions, not {config.n_actions}")
     maps = _face_maps(Saa)
-    code = _FACES[:, None, :]
     out = np.empty((s_tilde.shape[0], config.n_actions))
     for start in range(0, s_tilde.shape[0], chunk):
         part = slice(start, start + chunk)
-        lin = s_tilde[part] @ S[aa, ss].T  # S_as s + S_a1, (m, 3)
+        # states along the last axis: (faces, coordinates, states)
+        lin = S[aa, ss] @ s_tilde[part].T  # S_as s + S_a1, (3, m)
         if bias is not None:
-            lin = lin + S[aa, bias][None, :]
-        low, high = lo[part], hi[part]
-        a_fix = np.where(code == 1, low[None], np.where(code == 2, high[None], 0.0))
-        a = a_fix + (lin[None] + a_fix @ Saa) @ maps.transpose(0, 2, 1)
+            lin = lin + S[aa, bias][:, None]
+        low, high = lo[part].T, hi[part].T
+        a_fix = _AT_LOWER * low[None] + _AT_UPPER * high[None]  # (27, 3, m)
+        a = a_fix + maps @ (lin[None] + Saa @ a_fix)
         tol = 1e-12 * (1.0 + np.abs(low) + np.abs(high))
-        inside = (a >= low - tol) & (a <= high + tol)
-        term = (a @ Saa + 2.0 * lin[None]) * a  # summed over the last axis: Q minus const
-        val = np.where(
-            inside[..., 0] & inside[..., 1] & inside[..., 2],
-            term[..., 0] + term[..., 1] + term[..., 2],
-            np.inf,
-        )
-        best = np.argmin(val, axis=0)  # the all-free face first: ties keep the interior point
-        out[part] = a[best, np.arange(lin.shape[0])]
+        inside = ((a >= low - tol) & (a <= high + tol)).all(axis=1)  # (27, m)
+        value = ((Saa @ a + 2.0 * lin[None]) * a).sum(axis=1)  # Q minus a constant
+        best = np.argmin(np.where(inside, value, np.inf), axis=0)  # all-free face first:
+        out[part] = a[best, :, np.arange(a.shape[2])]  # ties keep the interior point
     return np.clip(out, lo, hi)
 
 

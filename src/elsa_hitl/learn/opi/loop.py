@@ -39,6 +39,22 @@ class History:
     """Index (0-based) into delta/S of S_best."""
 
 
+NEIGHBOURHOOD_STOPS = ("limit_cycle", "plateau", "no_progress")
+"""Stop rules that end a run in the neighbourhood of a fixed point, Appendix B's second phase
+(the residual band); a run stopped by max_iterations was still contracting, one stopped by
+`converged` reached the strict tolerance."""
+
+
+def residual_band(history: History, start: int) -> tuple[float, float] | None:
+    """Range of ||dS||_F from iteration `start` (1-based) on (Appendix B.2's residual band),
+    or None when the run never reached it (no neighbourhood stop fired) or has no iterate
+    from `start` on."""
+    d = np.asarray(history.delta[start - 1 :])
+    if history.stop_rule not in NEIGHBOURHOOD_STOPS or not d.size:
+        return None
+    return float(d.min()), float(d.max())
+
+
 def stop_rule(delta: list[float], config: OPIConfig) -> str | None:
     """The rule that stops the loop after these ||dS||_F values (Appendix B.2), or None.
 

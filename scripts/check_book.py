@@ -48,16 +48,21 @@ FIRST_SCREEN = ("what-does-it-recommend", "does-it-tune")
 """Sections of the landing page whose first paragraph must start within the first screen."""
 MISSING_VALUE = re.compile(r"^\s*(nan|NaN|None|<NA>|NaT)\s*$")
 SNAKE_HEADER = re.compile(r"^[A-Za-z][A-Za-z0-9]*(?:_[A-Za-z0-9]+)+$")
-HEADER_NAMES = {
-    "d_plant",
-    "theta_trig",
-    "tau_lim",
-    "lambda_h",
-    "lambda_reg",
-    "R_a",
-    "S_aa",
-    "sdp_eps",
-}
+
+
+def _extension_names() -> set[str]:
+    """The thesis names the book extension keeps in headers (book/_ext/elsa_book.py NAMES)."""
+    import importlib.util
+
+    path = Path(__file__).resolve().parents[1] / "book" / "_ext" / "elsa_book.py"
+    spec = importlib.util.spec_from_file_location("elsa_book", path)
+    assert spec is not None and spec.loader is not None
+    module = importlib.util.module_from_spec(spec)
+    spec.loader.exec_module(module)
+    return set(module.NAMES)
+
+
+HEADER_NAMES = _extension_names()
 """Thesis names a header may show as they are (the book extension's NAMES)."""
 TABLE_CUT = r"""() => Array.from(document.querySelectorAll('article table')).filter(t => {
   let e = t.parentElement;

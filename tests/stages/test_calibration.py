@@ -12,27 +12,15 @@ from elsa_hitl.learn.config import DEFAULT_OPI
 from elsa_hitl.stages.calibration import TABLES, run_calibration
 
 LEVEL = 0.9
+SMALL = dict(cohort_seed=20260101, seed=20261214, exploration=20, deployed=2, config=DEFAULT_OPI,
+             resamples=5, ensemble_seed=1, level=LEVEL, progress=False)  # fmt: skip
+"""The closed_loop / default_opi / clinic settings of a small calibration."""
 
 
 @pytest.fixture(scope="module")
 def run(tmp_path_factory):
     root = tmp_path_factory.mktemp("calibration")
-    out = run_calibration(
-        3,
-        1,
-        0,
-        0,
-        cohort_seed=20260101,
-        seed=20261214,
-        exploration=20,
-        deployed=2,
-        config=DEFAULT_OPI,
-        resamples=5,
-        ensemble_seed=1,
-        level=LEVEL,
-        root=root,
-        progress=False,
-    )
+    out = run_calibration(3, 1, 0, 0, root=root, **SMALL)
     return root, out
 
 
@@ -76,19 +64,4 @@ def test_the_factors_are_the_conformal_quantile_of_the_cohorts_scores(run):
 
 def test_a_cohort_of_one_is_refused(tmp_path):
     with pytest.raises(ValueError, match=r"calibration\.participants"):
-        run_calibration(
-            1,
-            1,
-            0,
-            0,
-            cohort_seed=1,
-            seed=1,
-            exploration=5,
-            deployed=1,
-            config=DEFAULT_OPI,
-            resamples=2,
-            ensemble_seed=1,
-            level=0.9,
-            root=tmp_path,
-            progress=False,
-        )
+        run_calibration(1, 1, 0, 0, root=tmp_path, **SMALL)

@@ -16,7 +16,6 @@ from elsa_hitl.campaign.report_numbers import (
 )
 from elsa_hitl.campaign.results import RunResults
 from elsa_hitl.gait.features import FEATURES
-from elsa_hitl.learn.opi.loop import NEIGHBOURHOOD_STOPS
 
 Verdict = tuple[str, str, bool | None] | None
 """(thesis evidence, this run's evidence, holds here: True, False, or None when the contrast
@@ -38,7 +37,7 @@ def _f_no_strict_convergence(r: RunResults, s: int) -> Verdict:
         "never below tol; limit cycle detected at i = 15",
         f"stop rule {h.stop_rule} after {len(h.delta)} iterations, "
         f"||dS||_F {h.delta[-1]:.3g} at the end",
-        h.stop_rule in NEIGHBOURHOOD_STOPS,
+        has_band(h),
     )
 
 

@@ -33,6 +33,7 @@ stages:
     - src/elsa_hitl/sim/protocol.py
     - src/elsa_hitl/sim/ratings.py
     - src/elsa_hitl/sim/recording.py
+    - src/elsa_hitl/sim/stance_kernel.py
     - src/elsa_hitl/stages/acquire.py
     - src/elsa_hitl/stages/common.py
     params:
@@ -247,6 +248,7 @@ stages:
     - src/elsa_hitl/sim/protocol.py
     - src/elsa_hitl/sim/ratings.py
     - src/elsa_hitl/sim/recording.py
+    - src/elsa_hitl/sim/stance_kernel.py
     - src/elsa_hitl/sim/truth.py
     - src/elsa_hitl/stages/common.py
     - src/elsa_hitl/stages/default_opi.py
@@ -595,6 +597,7 @@ stages:
     - src/elsa_hitl/sim/protocol.py
     - src/elsa_hitl/sim/ratings.py
     - src/elsa_hitl/sim/recording.py
+    - src/elsa_hitl/sim/stance_kernel.py
     - src/elsa_hitl/sim/truth.py
     - src/elsa_hitl/stages/closed_loop.py
     - src/elsa_hitl/stages/cohort.py
@@ -685,6 +688,7 @@ stages:
       - src/elsa_hitl/sim/protocol.py
       - src/elsa_hitl/sim/ratings.py
       - src/elsa_hitl/sim/recording.py
+      - src/elsa_hitl/sim/stance_kernel.py
       - src/elsa_hitl/sim/truth.py
       - src/elsa_hitl/stages/closed_loop.py
       - src/elsa_hitl/stages/common.py
@@ -765,6 +769,7 @@ stages:
     - src/elsa_hitl/sim/protocol.py
     - src/elsa_hitl/sim/ratings.py
     - src/elsa_hitl/sim/recording.py
+    - src/elsa_hitl/sim/stance_kernel.py
     - src/elsa_hitl/sim/truth.py
     - src/elsa_hitl/stages/closed_loop.py
     - src/elsa_hitl/stages/common.py
@@ -844,6 +849,7 @@ stages:
     - src/elsa_hitl/sim/protocol.py
     - src/elsa_hitl/sim/ratings.py
     - src/elsa_hitl/sim/recording.py
+    - src/elsa_hitl/sim/stance_kernel.py
     - src/elsa_hitl/sim/truth.py
     - src/elsa_hitl/stages/closed_loop.py
     - src/elsa_hitl/stages/common.py
@@ -925,6 +931,7 @@ stages:
     - src/elsa_hitl/sim/protocol.py
     - src/elsa_hitl/sim/ratings.py
     - src/elsa_hitl/sim/recording.py
+    - src/elsa_hitl/sim/stance_kernel.py
     - src/elsa_hitl/sim/truth.py
     - src/elsa_hitl/stages/closed_loop.py
     - src/elsa_hitl/stages/common.py
@@ -1015,6 +1022,7 @@ stages:
     - src/elsa_hitl/sim/protocol.py
     - src/elsa_hitl/sim/ratings.py
     - src/elsa_hitl/sim/recording.py
+    - src/elsa_hitl/sim/stance_kernel.py
     - src/elsa_hitl/sim/truth.py
     - src/elsa_hitl/stages/closed_loop.py
     - src/elsa_hitl/stages/common.py
@@ -1079,6 +1087,7 @@ stages:
     - src/elsa_hitl/sim/protocol.py
     - src/elsa_hitl/sim/ratings.py
     - src/elsa_hitl/sim/recording.py
+    - src/elsa_hitl/sim/stance_kernel.py
     - src/elsa_hitl/sim/truth.py
     - src/elsa_hitl/stages/common.py
     - src/elsa_hitl/stages/diagnosis.py
@@ -1166,6 +1175,7 @@ stages:
     - src/elsa_hitl/sim/protocol.py
     - src/elsa_hitl/sim/ratings.py
     - src/elsa_hitl/sim/recording.py
+    - src/elsa_hitl/sim/stance_kernel.py
     - src/elsa_hitl/sim/truth.py
     - src/elsa_hitl/stages/calibration.py
     - src/elsa_hitl/stages/common.py

@@ -7,7 +7,10 @@ Prints, in one run:
    environment, so the environment is not counted twice);
 4. a small real study (participants x seeds x budget, every strategy, on Dask) end to end,
    and the projection to the default study (20 x 3 x 50, 6 strategies + oracle, 2 workers)
-   against the 5-minute target.
+   against the 5-minute target;
+5. on a LocalCluster, the same small study with the workers' allocator as Dask's nanny sets
+   it (MALLOC_TRIM_THRESHOLD_=65536) and again with `study.WORKER_MALLOC`, in alternation
+   after 4., with the ratio and whether the episodes are identical.
 Usage: python benchmarks/bench_closed_loop.py [--participants 2] [--seeds 1] [--budget 10]
        [--workers 2]
 """
@@ -15,15 +18,18 @@ Usage: python benchmarks/bench_closed_loop.py [--participants 2] [--seeds 1] [--
 from __future__ import annotations
 
 import argparse
+import os
 import sys
 import time
 import warnings
 from pathlib import Path
 
 import numpy as np
+import pandas as pd
 import yaml
 from threadpoolctl import threadpool_limits
 
+import elsa_hitl.evaluation.study as study_module
 from elsa_hitl.evaluation.closed_loop import EpisodeSpec, run_episodes
 from elsa_hitl.evaluation.environment import walk, walk_many
 from elsa_hitl.evaluation.strategies import STRATEGIES
@@ -125,6 +131,8 @@ def main() -> None:
         f"study {settings.participants} x {settings.seeds} x {settings.budget} blocks, "
         f"{len(STRATEGIES)} strategies: {t_study:.1f} s on {args.workers} workers"
     )
+    if args.workers > 0 and not settings.scheduler:
+        allocator_comparison(world, settings, episodes, t_study)
     print(episodes.groupby("strategy", sort=False)["final_regret"].median().round(3).to_string())
     walked = sum(1 for n in STRATEGIES if n not in ("clinician_default", "oracle"))
     default_eps = DEFAULT.participants * DEFAULT.seeds
@@ -136,6 +144,33 @@ def main() -> None:
         f"{env_cost / DEFAULT.workers:.0f} s + decisions {decide_cost / DEFAULT.workers:.0f} s "
         f"= {(env_cost + decide_cost) / DEFAULT.workers:.0f} s (target 300 s); "
         f"cohort optima {oracle_cost / DEFAULT.workers:.0f} s; measured {n_ep} episodes/strategy"
+    )
+
+
+def allocator_comparison(
+    world: CohortWorld, settings: ClosedLoopSettings, episodes: pd.DataFrame, first: float
+) -> None:
+    """The small study on a LocalCluster with Dask's allocator settings, then with ours."""
+    ours = study_module.WORKER_MALLOC
+    times: dict[str, list[float]] = {"dask": [], "ours": [first]}
+    same = True
+    for name, malloc in (("dask", {}), ("ours", ours)):
+        study_module.WORKER_MALLOC = malloc
+        for key in ours:  # the nanny leaves its pre-spawn variables in this process's environ
+            os.environ.pop(key, None)
+        try:
+            with open_client(settings.scheduler, settings.workers) as client:
+                t = time.perf_counter()
+                again, _ = run_study(world, list(STRATEGIES), settings, client)
+                times[name].append(time.perf_counter() - t)
+        finally:
+            study_module.WORKER_MALLOC = ours
+        same &= again.equals(episodes)
+    dask_s, ours_s = min(times["dask"]), min(times["ours"])
+    print(
+        f"workers' allocator: Dask's nanny (MALLOC_TRIM_THRESHOLD_=65536) {dask_s:.1f} s, "
+        f"study.WORKER_MALLOC {ours_s:.1f} s (best of {len(times['ours'])}): "
+        f"{dask_s / ours_s:.2f}x; episodes identical: {same}"
     )
 
 

@@ -11,8 +11,12 @@ Prints, side by side in one run, blocks per second of
 * the truth oracle (noise-free J evaluations per second), and
 * seconds per block of `simulate_blocks` at each B of BLOCK_BATCHES (10, 40, 60) of the
   commit before the exact block-simulator speed-ups (BLOCKS_BASELINE), of the first round of
-  them (BLOCKS_ROUND1) and of this tree, on identical inputs (a 20-member cohort, one thread,
-  best of REPEATS), each in a subprocess, and the ratios of this tree to both.
+  them (BLOCKS_ROUND1), of the last commit with the NumPy stance loop (KERNEL_BASELINE, before
+  the compiled `sim.stance_kernel`) and of this tree, on identical inputs (a 20-member cohort,
+  one thread, best of REPEATS), each in a subprocess, and the ratios of this tree to each;
+* seconds per block of the environment `walk_many` (simulation + feature extraction, what
+  the closed-loop study pays per walked block) at the study's batches (WALK_BATCHES) of
+  KERNEL_BASELINE and of this tree, the same way.
 Usage: python benchmarks/bench_environment.py [batch] [old_blocks]
 """
 
@@ -35,7 +39,9 @@ from elsa_hitl.sim.truth import RewardConfig, box_grid, objective
 BASELINE = "a724e5d"
 BLOCKS_BASELINE = "aad147f"
 BLOCKS_ROUND1 = "6f82f5b"
+KERNEL_BASELINE = "e1b23a3"
 BLOCK_BATCHES = (10, 40, 60)
+WALK_BATCHES = (15, 30)
 REPEATS = 3
 _BLOCKS_SCRIPT = """
 import time
@@ -55,6 +61,29 @@ with threadpool_limits(1):
             rngs = [np.random.default_rng(s) for s in range(b)]
             t0 = time.perf_counter()
             simulate_blocks(cfgs, params, rngs, block=np.arange(b) % 50, n_blocks=50)
+            best = min(best, (time.perf_counter() - t0) / b)
+        out.append(best)
+print(*out)
+"""
+_WALK_SCRIPT = """
+import time
+import numpy as np
+from threadpoolctl import threadpool_limits
+from elsa_hitl.evaluation.environment import walk_many
+from elsa_hitl.sim.cohort import make_cohort
+cohort = make_cohort(20)
+lo, hi = np.array([0.0, 3.0, 20.0]), np.array([0.5, 11.0, 50.0])
+out = []
+with threadpool_limits(1):
+    walk_many(cohort, np.tile((lo + hi) / 2, (20, 1)), [np.random.default_rng(0)] * 20)  # caches
+    for b in {batches}:
+        params = lo + np.random.default_rng(b).random((b, 3)) * (hi - lo)
+        members = [cohort[i % len(cohort)] for i in range(b)]
+        best = np.inf
+        for _ in range({repeats}):
+            rngs = [np.random.default_rng(s) for s in range(b)]
+            t0 = time.perf_counter()
+            walk_many(members, params, rngs, params[::-1], np.arange(b) % 50, 50)
             best = min(best, (time.perf_counter() - t0) / b)
         out.append(best)
 print(*out)
@@ -103,14 +132,24 @@ def baseline(n_blocks: int) -> tuple[float, float] | None:
     return None if out is None else (out[0], out[1])
 
 
-def block_seconds() -> tuple[list[float], list[float], list[float]] | None:
-    """s/block of simulate_blocks at each of BLOCK_BATCHES: (BLOCKS_BASELINE, BLOCKS_ROUND1,
-    this tree), or None without git."""
+def block_seconds() -> list[list[float]] | None:
+    """s/block of simulate_blocks at each of BLOCK_BATCHES: [BLOCKS_BASELINE, BLOCKS_ROUND1,
+    KERNEL_BASELINE, this tree], or None without git."""
     script = _BLOCKS_SCRIPT.format(batches=BLOCK_BATCHES, repeats=REPEATS)
-    old = _run_at(BLOCKS_BASELINE, script)
-    round1 = _run_at(BLOCKS_ROUND1, script)
-    new = _run_at(None, script)
-    return None if old is None or round1 is None or new is None else (old, round1, new)
+    runs = [_run_at(c, script) for c in (BLOCKS_BASELINE, BLOCKS_ROUND1, KERNEL_BASELINE, None)]
+    return None if any(r is None for r in runs) else [r for r in runs if r is not None]
+
+
+def walk_seconds() -> list[list[float]] | None:
+    """s/block of walk_many at each of WALK_BATCHES: [KERNEL_BASELINE, this tree] (the same
+    inputs, in alternation so that a change of the machine's load hits both), or None
+    without git."""
+    script = _WALK_SCRIPT.format(batches=WALK_BATCHES, repeats=REPEATS)
+    found = [_run_at(c, script) for c in (KERNEL_BASELINE, None, KERNEL_BASELINE, None)]
+    runs = [r for r in found if r is not None]
+    if len(runs) < len(found):
+        return None
+    return [np.minimum(runs[0], runs[2]).tolist(), np.minimum(runs[1], runs[3]).tolist()]
 
 
 def main(batch: int, old_blocks: int) -> None:
@@ -162,15 +201,25 @@ def main(batch: int, old_blocks: int) -> None:
     print(f"{'truth oracle J(p) evaluations/s':38s}{oracle:10.1f}")
     blocks = block_seconds()
     if blocks is not None:
+        names = (BLOCKS_BASELINE, BLOCKS_ROUND1, KERNEL_BASELINE)
         print(
-            f"{'simulate_blocks s/block':38s}{BLOCKS_BASELINE:>10s}{BLOCKS_ROUND1:>10s}"
-            f"{'this tree':>10s}{'ratio ' + BLOCKS_BASELINE:>15s}{'ratio ' + BLOCKS_ROUND1:>15s}"
+            f"{'simulate_blocks s/block':30s}"
+            + "".join(f"{c:>10s}" for c in (*names, "this tree"))
+            + "".join(f"{'ratio ' + c:>15s}" for c in names)
         )
-        for b, t_old, t_r1, t_new in zip(BLOCK_BATCHES, *blocks, strict=True):
+        for k, b in enumerate(BLOCK_BATCHES):
+            t = [run[k] for run in blocks]
             print(
-                f"{f'  batch {b}':38s}{t_old:10.4f}{t_r1:10.4f}{t_new:10.4f}"
-                f"{t_old / t_new:14.2f}x{t_r1 / t_new:14.2f}x"
+                f"{f'  batch {b}':30s}"
+                + "".join(f"{x:10.4f}" for x in t)
+                + "".join(f"{x / t[-1]:14.2f}x" for x in t[:-1])
             )
+    walks = walk_seconds()
+    if walks is not None:
+        print(f"{'walk_many s/block':30s}{KERNEL_BASELINE:>10s}{'this tree':>10s}{'ratio':>10s}")
+        for k, b in enumerate(WALK_BATCHES):
+            old_s, new_s = walks[0][k], walks[1][k]
+            print(f"{f'  batch {b}':30s}{old_s:10.4f}{new_s:10.4f}{old_s / new_s:9.2f}x")
 
 
 if __name__ == "__main__":

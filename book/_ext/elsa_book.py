@@ -30,8 +30,8 @@ from typing import Any
 import yaml
 from docutils import nodes
 
-DASK_LOG = re.compile(r"^\d{4}-\d\d-\d\d \d\d:\d\d:\d\d,\d+ - distributed\.\S+ - [A-Z]+ - ")
-"""A line of dask.distributed's logging (the nanny killing a worker at shutdown)."""
+from elsa_hitl.nbclean import without_dask_logs
+
 DOWNLOADS = "downloads"
 """Folder of the HTML tree that holds the copied metric files."""
 IMG = re.compile(r"<img\b[^>]*\bsrc=\"([^\"]+)\"[^>]*>")
@@ -184,15 +184,17 @@ def _retitle(app: Any, doctree: nodes.document) -> None:
 
 
 def _drop_dask_logs(app: Any, doctree: nodes.document) -> None:
+    """dask.distributed's log records and their tracebacks out of stderr blocks (notebooks
+    executed before `elsa_hitl.nbclean` dropped them)."""
     for block in list(doctree.findall(nodes.literal_block)):
         if "stderr" not in block.get("classes", []):
             continue
-        lines = block.astext().splitlines()
-        kept = [line for line in lines if not DASK_LOG.match(line)]
-        if len(kept) == len(lines):
+        text = block.astext()
+        kept = without_dask_logs(text)
+        if kept == text:
             continue
-        if any(line.strip() for line in kept):
-            block.children = [nodes.Text("\n".join(kept))]
+        if kept.strip():
+            block.children = [nodes.Text(kept)]
         else:
             parent = block.parent
             parent.remove(block)

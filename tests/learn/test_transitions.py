@@ -10,6 +10,7 @@ from elsa_hitl.learn.transitions import (
     cycle_states,
     load_transition_set,
     save_transitions,
+    states_per_block,
 )
 
 
@@ -116,3 +117,29 @@ def test_saved_transitions_load_back_identically(tmp_path):
     assert all(np.array_equal(a, b) for a, b in zip(again.states, data.states, strict=True))
     assert np.array_equal(again.params, data.params)
     assert np.array_equal(again.comfort_z, data.comfort_z)
+
+
+def test_states_per_block_is_the_groupby_bit_for_bit_and_layout():
+    """The one-sort split equals pandas' groupby: the same keys in the same order, the same
+    rows in table order within a block, and the same memory layout (so that every reduction
+    over a block adds in the same order); an empty table has no blocks."""
+    rng = np.random.default_rng(3)
+    n = 400
+    states = pd.DataFrame(
+        {
+            "participant": rng.choice(["P02", "P01", "VP01"], n),
+            "block": rng.integers(0, 9, n),
+            "cycle": np.arange(n),
+            **{c: rng.normal(size=n) for c in STATE_COLUMNS},
+        }
+    )
+    expected = {
+        k: g[list(STATE_COLUMNS)].to_numpy(float)
+        for k, g in states.groupby(["participant", "block"])
+    }
+    got = states_per_block(states)
+    assert list(got) == list(expected)
+    for key, rows in expected.items():
+        assert np.array_equal(got[key], rows)
+        assert got[key].strides == rows.strides
+    assert states_per_block(states.iloc[:0]) == {}

@@ -9,8 +9,9 @@ or on the order tasks finish.
 Where it runs: `open_client(scheduler, workers)` connects to `scheduler` (params.yaml
 `closed_loop.scheduler`) or, when that is empty, to the DASK_SCHEDULER_ADDRESS environment
 variable; with neither it starts a LocalCluster of `workers` single-threaded processes (BLAS
-pinned to one thread: the OPI solves are small and thread contention costs 4x here).
-`workers = 0` runs the tasks in this process without Dask (debugging, tiny tests).
+pinned to one thread: the OPI solves are small and thread contention costs 4x here), whose
+allocator keeps the memory it has freed (`WORKER_MALLOC`). `workers = 0` runs the tasks in
+this process without Dask (debugging, tiny tests).
 """
 
 from __future__ import annotations
@@ -288,6 +289,16 @@ def optima_rows(frame: pd.DataFrame) -> tuple[tuple[float, float, float, float, 
 
 # --------------------------------------------------------------------------- running
 
+WORKER_MALLOC = {"MALLOC_TRIM_THRESHOLD_": "1073741824", "MALLOC_MMAP_THRESHOLD_": "33554432"}
+"""glibc allocator settings of the LocalCluster's worker processes. Dask's nanny starts
+workers with MALLOC_TRIM_THRESHOLD_=65536 (distributed.nanny.pre-spawn-environ), which also
+fixes the mmap threshold at 128 KiB: every large NumPy temporary of a walked block was then
+mapped, faulted in page by page and unmapped again, about 21,600 page faults and 31 ms of
+system time per block (82 ms a block instead of 49; benchmarks/bench_closed_loop.py). Freed
+memory stays with the worker up to 1 GiB and arrays up to 32 MiB come from its heap. The
+numbers do not change, only where the memory comes from. A remote cluster (`scheduler`)
+keeps its own settings: set these variables in its workers' environment there."""
+
 
 @contextlib.contextmanager
 def open_client(scheduler: str = "", workers: int = 2, processes: bool = True) -> Iterator[Any]:
@@ -302,10 +313,15 @@ def open_client(scheduler: str = "", workers: int = 2, processes: bool = True) -
         with Client(address) as client:  # type: ignore[no-untyped-call]
             yield client
         return
+    import dask
+
     extra: dict[str, Any] = {}
     if processes:  # the nanny sets these before the worker imports numpy
         extra["env"] = {"OMP_NUM_THREADS": "1", "OPENBLAS_NUM_THREADS": "1", "MKL_NUM_THREADS": "1"}
+    # the allocator reads its variables when a process starts: before the nanny spawns it
+    spawn_env = {f"distributed.nanny.pre-spawn-environ.{k}": v for k, v in WORKER_MALLOC.items()}
     with (
+        dask.config.set(spawn_env),
         LocalCluster(  # type: ignore[no-untyped-call]
             n_workers=workers,
             threads_per_worker=1,

@@ -82,14 +82,31 @@ def cycle_states(cycles: pd.DataFrame, references: pd.DataFrame) -> pd.DataFrame
     return out
 
 
+def states_per_block(states: pd.DataFrame) -> dict[tuple[str, int], NDArray[np.float64]]:
+    """The s1..s6 rows of every (participant, block) of a states table, (n_b, 6) each, in
+    table order within a block: what ``states.groupby(["participant", "block"])`` yields,
+    found with one stable sort instead of a pandas group per block. The arrays are views of
+    one (6, n) block of the sorted rows, laid out as the groupby's (so every reduction over
+    them adds in the same order, bit for bit)."""
+    if len(states) == 0:
+        return {}
+    who = states["participant"].to_numpy(str)
+    number = states["block"].to_numpy(np.int64)
+    order = np.lexsort((number, who))  # stable: rows keep their order within a block
+    columns = np.ascontiguousarray(states[list(STATE_COLUMNS)].to_numpy(float)[order].T)
+    who, number = who[order], number[order]
+    starts = np.flatnonzero(np.r_[True, (who[1:] != who[:-1]) | (number[1:] != number[:-1])])
+    ends = np.r_[starts[1:], len(order)]
+    return {
+        (str(who[a]), int(number[a])): columns[:, a:b].T for a, b in zip(starts, ends, strict=True)
+    }
+
+
 def build_transition_set(states: pd.DataFrame, blocks: pd.DataFrame) -> TransitionSet:
     """Blocks with at least one valid cycle; real transitions between consecutive blocks of a
     participant whose both blocks have valid cycles."""
     blocks = blocks.sort_values(["participant", "block"]).reset_index(drop=True)
-    per_block = {
-        k: g[list(STATE_COLUMNS)].to_numpy(float)
-        for k, g in states.groupby(["participant", "block"])
-    }
+    per_block = states_per_block(states)
     keep = [
         (p, b) in per_block for p, b in zip(blocks["participant"], blocks["block"], strict=True)
     ]
@@ -157,10 +174,7 @@ def load_transition_set(folder: Path) -> TransitionSet:
     states = pd.read_parquet(folder / "states.parquet")
     blocks = pd.read_parquet(folder / "blocks.parquet")
     blocks = blocks.rename(columns={"comfort_z": "_cz", "assistance_z": "_az"})
-    per_block = {
-        k: g[list(STATE_COLUMNS)].to_numpy(float)
-        for k, g in states.groupby(["participant", "block"])
-    }
+    per_block = states_per_block(states)
     trans = pd.read_csv(folder / "transitions.csv")
     index = {
         (p, b): i

@@ -25,10 +25,10 @@ Sign conventions: theta dorsiflexion positive [deg]; tau plantarflexion moment p
 plantarflexes the ankle, the push-off generation).
 
 This module holds the model's data (body constants, per-cycle drive, trajectories) and
-`simulate_cycles`; the stance integration loop is in `ankle_stance` and the step of each
-phase, with its equation, in `ankle_phases`. All functions are vectorised over cycles:
-inputs of shape (n_cycles,), outputs of shape (n_cycles, n_steps) on a fixed local time grid
-starting at heel strike.
+`simulate_cycles`; the stance integration loop is in `ankle_stance`, the step of each
+phase, with its equation, in `stance_kernel`, and swing and the events in `ankle_phases`.
+All functions are vectorised over cycles: inputs of shape (n_cycles,), outputs of shape
+(n_cycles, n_steps) on a fixed local time grid starting at heel strike.
 """
 
 from __future__ import annotations
@@ -163,7 +163,7 @@ def simulate_cycles(
     """Integrate every cycle from heel strike to the next heel strike.
 
     Stance uses semi-implicit Euler (damping implicit) at step ``dt`` [s]
-    (`ankle_stance.integrate_stance`, the phase steps in `ankle_phases`); swing is a
+    (`ankle_stance.integrate_stance`, the phase steps in `stance_kernel`); swing is a
     minimum-jerk position trajectory (`ankle_phases.swing`). Returns noise-free trajectories
     and true events.
 
@@ -199,9 +199,7 @@ def simulate_cycles(
     omega = np.zeros((n, n_steps))
     tau = np.zeros((n, n_steps))
     fsm = np.zeros((n, n_steps), dtype=np.int8)
-    st = ankle_stance.integrate_stance(
-        su, shapes, t_grid, ankle_stance.Tiles(theta, omega, tau, fsm, chunk=64)
-    )
+    st = ankle_stance.integrate_stance(su, shapes, t_grid, (theta, omega, tau, fsm))
     t_mpa = ph.max_plantarflexion_time(theta, t_grid, st.t_trig, t_stance)
     ph.swing(theta, omega, tau, fsm, t_grid, t_stance, st.th, st.om, inputs, ctl, bod, dt, n_cols)
     t_po_end = ph.push_off_end(omega, tau, t_grid, st.t_trig, t_stance, ctl, dt)

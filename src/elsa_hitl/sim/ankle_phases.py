@@ -1,19 +1,15 @@
-"""The steps of the ankle model, one per FSM phase and rocker (Eq. 3.1 per phase).
+"""Swing and the events of the ankle model's trajectories, and the helpers of stance.
 
-`ankle_model.simulate_cycles` drives these functions (the stance loop is in `ankle_stance`).
-Each stance step advances the cycles of one phase by a step ``dt`` from the state at ``t_j``
-(``th`` [deg], ``om`` [deg/s]) to ``t_{j+1}``, element by element over cycles (arrays of
-shape (n,), or the cycles of one subset), with the damping implicit (semi-implicit Euler).
-The operations and their order are those of the original single loop, so the trajectories
-are bit-identical; in particular a step's caller keeps the result of every branch for every
-cycle and selects afterwards.
+`ankle_model.simulate_cycles` calls these after stance (the stance loop is in `ankle_stance`,
+the step of each stance phase, with its equation, in `stance_kernel`): swing (FSM 0) on a
+minimum-jerk path, the time of maximal plantarflexion and the end of push-off; and the
+interpolation and spring of the stance drive terms. Arrays are vectorised over cycles.
 
 Units: theta [deg], omega [deg/s], torque [N m] (plantarflexion positive), time [s].
 """
 
 from __future__ import annotations
 
-from dataclasses import dataclass
 from typing import TYPE_CHECKING
 
 import numpy as np
@@ -21,7 +17,6 @@ from numpy.typing import NDArray
 
 from elsa_hitl.device import (
     FSM_SWING,
-    Actuator,
     FixedController,
 )
 
@@ -29,7 +24,6 @@ if TYPE_CHECKING:
     from elsa_hitl.sim.ankle_model import BodyModel, CycleInputs
 
 FloatArray = NDArray[np.float64]
-BoolArray = NDArray[np.bool_]
 
 RAD_PER_DEG = np.pi / 180.0
 
@@ -40,279 +34,6 @@ def interp_steps(x: FloatArray, xp: FloatArray, fp: FloatArray) -> FloatArray:
     if x.ndim != 2:
         return np.asarray(np.interp(x, xp, fp), dtype=float)
     return np.asarray(np.interp(np.ascontiguousarray(x.T), xp, fp).T, dtype=float)
-
-
-def spring(theta: FloatArray, act: Actuator) -> FloatArray:
-    """Passive parallel spring, engaged in dorsiflexion past its rest angle:
-    ``tau_s = k_s max(theta - theta_s0, 0)`` [N m]."""
-    return act.spring_k * np.maximum(theta - act.spring_theta0, 0.0)
-
-
-# ---- FSM 1: heel rocker ------------------------------------------------------------------------
-
-
-def heel_rocker(
-    th: FloatArray,
-    m_heel: FloatArray,
-    d_plant: FloatArray,
-    den_h: FloatArray,
-    phi: FloatArray,
-    not_flat: BoolArray,
-    ctl: FixedController,
-    dt: float,
-) -> tuple[FloatArray, BoolArray, FloatArray]:
-    """Heel rocker (FSM 1): quasi-static Eq. 3.1 against the heel-lever moment,
-    ``k_plant (theta' - theta_eq) + d_plant (theta' - theta) / dt = m_heel``, so
-    ``theta' = (m_heel + k_plant theta_eq + d_plant theta / dt) / (k_plant + d_plant / dt)``
-    (``den_h``) and ``tau = k_plant (theta' - theta_eq) + d_plant (theta' - theta) / dt``.
-    The foot lands (foot flat) where it is not yet flat (not_flat) and theta' meets the shank
-    progression phi. All arrays (n,). Returns (theta' [deg], lands, tau [N m])."""
-    kp, dp = ctl.k_plant, d_plant
-    th_h = (m_heel + kp * ctl.theta_eq + dp * th / dt) / den_h
-    lands = not_flat & (th_h <= phi)
-    tau_heel = kp * (th_h - ctl.theta_eq) + dp * (th_h - th) / dt
-    return th_h, lands, tau_heel
-
-
-# ---- FSM 1 after foot flat, FSM 2: ankle rocker ---------------------------------------------
-
-
-@dataclass(frozen=True)
-class RockerGains:
-    """Eq. 3.1 gains of the flat foot per cycle, (n,) each: the plantar gains before rollover
-    (FSM 1), the dorsi gains in it (FSM 2). They change only when a cycle enters rollover, so
-    the stance loop builds them then (`of`), not every step."""
-
-    k: FloatArray
-    """Stiffness k [N m/deg]."""
-    d: FloatArray
-    """Damping d [N m/(deg/s)]."""
-    k_theta_eq: FloatArray
-    """k theta_eq [N m]."""
-    den: FloatArray
-    """Implicit denominator k_b + b_b / dt + k + d / dt [N m/deg]."""
-
-    @classmethod
-    def of(
-        cls,
-        rollover: BoolArray,
-        d_plant: FloatArray,
-        den_f_dors: float,
-        den_f_plant: FloatArray,
-        ctl: FixedController,
-    ) -> RockerGains:
-        """The gains of each cycle, (n,) each, given whether it is in rollover."""
-        k = np.where(rollover, ctl.k_dors, ctl.k_plant)
-        return cls(
-            k=k,
-            d=np.where(rollover, ctl.d_dors, d_plant),
-            k_theta_eq=k * ctl.theta_eq,
-            den=np.where(rollover, den_f_dors, den_f_plant),
-        )
-
-
-def ankle_rocker(
-    th: FloatArray,
-    body_drive0: FloatArray,
-    gains: RockerGains,
-    ctl: FixedController,
-    body: BodyModel,
-    dt: float,
-) -> tuple[FloatArray, FloatArray, FloatArray]:
-    """Foot flat before the trigger (FSM 1 after foot flat, FSM 2 rollover): the compliant
-    body coupling ``k_b (phi - theta') + b_b (dphi - (theta' - theta) / dt)`` balances Eq. 3.1
-    with the plantar gains (FSM 1) or the dorsi gains (FSM 2) (`RockerGains`):
-    ``theta' = (body_drive + k theta_eq + d theta / dt) / (k_b + b_b / dt + k + d / dt)``,
-    ``body_drive = k_b phi + b_b dphi + b_b theta / dt``,
-    ``tau = k (theta' - theta_eq) + d (theta' - theta) / dt``.
-    All arrays (n,). Returns (theta' [deg], tau [N m], body_drive [N m]); push-off reuses
-    body_drive."""
-    k_i, d_i = gains.k, gains.d
-    body_drive = body_drive0 + body.body_damping * th / dt
-    th_f = (body_drive + gains.k_theta_eq + d_i * th / dt) / gains.den
-    tau_f = k_i * (th_f - ctl.theta_eq) + d_i * (th_f - th) / dt
-    return th_f, tau_f, body_drive
-
-
-# ---- FSM 3: push-off, forefoot rocker -------------------------------------------------------
-
-
-def push_off_motor(
-    tn: float,
-    t_trig: FloatArray,
-    motor0: FloatArray,
-    span: FloatArray,
-    tau_lim: FloatArray,
-    om: FloatArray,
-    at_target: BoolArray,
-    ctl: FixedController,
-    act: Actuator,
-) -> FloatArray:
-    """Motor torque in push-off [N m], (n,): a time-based ramp from its value at the trigger
-    ``m0`` to ``tau_lim`` over the rise time, ``cmd = min(m0 + (tau_lim - m0) clip((t' -
-    t_trig) / t_rise, 0, 1), tau_lim)`` (span = tau_lim - m0, fixed from the trigger on),
-    capped by the linear torque-speed curve ``avail = tau_stall clip(1 - max(-omega, 0) /
-    omega_0, 0, 1)``; zero once the foot has reached the target angle.
-
-    The clips are a maximum and a minimum: t' > t_trig in push-off, so the ramp's argument is
-    positive (min(max()) and clip then agree bit for bit; they differ only on -0.0), and
-    ``1 - max(-omega, 0) / omega_0`` is at most 1 (its upper clip is the identity)."""
-    ramp = np.minimum(np.maximum((tn - t_trig) / ctl.rise_time_s, 0.0), 1.0)
-    motor_cmd = np.minimum(motor0 + span * ramp, tau_lim)
-    pf_vel = np.maximum(-om, 0.0)
-    avail = act.stall_torque * np.maximum(1.0 - pf_vel / act.no_load_velocity, 0.0)
-    motor = np.minimum(motor_cmd, avail)
-    motor[at_target] = 0.0
-    return motor
-
-
-def push_off_flat(
-    body_drive: FloatArray, motor: FloatArray, act: Actuator, body: BodyModel, dt: float
-) -> tuple[FloatArray, FloatArray]:
-    """Push-off with the heel still down: the body coupling balances spring plus motor,
-    ``theta' = (body_drive - motor + k_s theta_s0) / (k_b + b_b / dt + k_s)`` (spring engaged;
-    ``(body_drive - motor) / (k_b + b_b / dt)`` below its rest angle),
-    ``tau = tau_s(theta') + motor``. Arrays (n,). Returns (theta' [deg], tau [N m])."""
-    kb, bb = body.body_stiffness, body.body_damping
-    ks = act.spring_k
-    net = body_drive - motor
-    th_p = (net + ks * act.spring_theta0) / (kb + bb / dt + ks)
-    below = th_p < act.spring_theta0
-    if below.any():
-        th_p = np.where(below, net / (kb + bb / dt), th_p)
-    tau_p = spring(th_p, act) + motor
-    return th_p, tau_p
-
-
-def forefoot_rocker(
-    th: FloatArray,
-    om: FloatArray,
-    m_fore: FloatArray,
-    motor: FloatArray,
-    lifts: BoolArray,
-    free: BoolArray,
-    at_target: BoolArray,
-    den_o: FloatArray,
-    c: float,
-    ctl: FixedController,
-    act: Actuator,
-    dt: float,
-) -> tuple[FloatArray, FloatArray, FloatArray, BoolArray]:
-    """Forefoot rocker (heel off): the foot plantarflexes under the torque difference against
-    the vaulted body's inertia I and the load-scaled damping b(w),
-    ``omega' = (omega + c (m_fore - tau_s(theta) - motor)) / (1 + c b(w))`` with
-    ``c = dt (180 / pi) / I`` (``den_o`` = 1 + c b(w)), limited to ``-omega_max``, and
-    ``theta' = theta + omega' dt``; a foot that reaches ``theta_tar`` stops there, bearing at
-    most m_fore. At heel lift the dorsiflexion velocity is dropped. Arrays (n,). Returns
-    (theta' [deg], omega' [deg/s], tau [N m], reach)."""
-    drive = m_fore - spring(th, act) - motor
-    om_start = np.where(lifts, np.minimum(om, 0.0), om)
-    om_o = (om_start + c * drive) / den_o
-    om_o = np.maximum(om_o, -act.max_velocity)
-    th_o = th + om_o * dt
-    reach = free & (at_target | (th_o <= ctl.theta_tar))
-    if not reach.any():
-        return th_o, om_o, spring(th_o, act) + motor, reach
-    th_o[reach] = ctl.theta_tar
-    om_o[reach] = 0.0
-    tau_so = spring(th_o, act) + motor
-    return th_o, om_o, np.where(reach, np.minimum(m_fore, tau_so), tau_so), reach
-
-
-@dataclass(frozen=True)
-class PushOffCycles:
-    """The per-cycle inputs of a push-off step, arrays of shape (n,) over all cycles (`mask`
-    selects the cycles in push-off; the others' results are discarded)."""
-
-    mask: BoolArray
-    """The cycles in push-off (live and triggered)."""
-    th: FloatArray
-    """Ankle angle at t_j [deg]."""
-    om: FloatArray
-    """Ankle velocity at t_j [deg/s]."""
-    m_fore: FloatArray
-    """Body-weight moment at the forefoot [N m]."""
-    body_drive: FloatArray
-    """Body coupling drive of the flat foot (`ankle_rocker`) [N m]."""
-    den_o: FloatArray
-    """Implicit denominator of the heel-off dynamics [-]."""
-    motor0: FloatArray
-    """Motor torque at the trigger [N m]."""
-    span: FloatArray
-    """tau_lim - motor0 [N m]."""
-    tau_lim: FloatArray
-    """Motor torque limit [N m]."""
-    t_trig: FloatArray
-    """Trigger time [s]."""
-    heel_off: BoolArray
-    """Heel lifted before this step (only ever in push-off)."""
-    at_target: BoolArray
-    """Target angle reached before this step (only ever in push-off)."""
-
-
-def push_off(
-    tn: float,
-    cyc: PushOffCycles,
-    c: float,
-    ctl: FixedController,
-    act: Actuator,
-    body: BodyModel,
-    dt: float,
-) -> tuple[FloatArray, FloatArray, FloatArray, BoolArray, BoolArray, BoolArray]:
-    """Push-off (FSM 3): motor torque (`push_off_motor`), heel down (`push_off_flat`) or heel
-    off (`forefoot_rocker`); the foot of a cycle in push-off is flat. The heel lifts when
-    spring plus motor exceed the body weight's forefoot moment, ``tau_p > m_fore``, and
-    relands when the foot dorsiflexes again with ``tau_p < m_fore``. Evaluated on all n
-    cycles, element by element as on the push-off ones alone; lifts, reach and free are False
-    outside `cyc.mask`. Returns (theta' [deg], tau [N m], omega' [deg/s], lifts, reach, free),
-    (n,) each, free = heel off after the step."""
-    th, om, m_fore = cyc.th, cyc.om, cyc.m_fore
-    motor = push_off_motor(
-        tn, cyc.t_trig, cyc.motor0, cyc.span, cyc.tau_lim, om, cyc.at_target, ctl, act
-    )
-    th_p, tau_p = push_off_flat(cyc.body_drive, motor, act, body, dt)
-    lifts = (tau_p > m_fore) & cyc.mask
-    lifts &= ~cyc.heel_off
-    free = cyc.heel_off & cyc.mask
-    free |= lifts
-    if not free.any():
-        return th_p, tau_p, (th_p - th) / dt, lifts, free, free
-    th_o, om_o, tau_o, reach = forefoot_rocker(
-        th, om, m_fore, motor, lifts, free, cyc.at_target, cyc.den_o, c, ctl, act, dt
-    )
-    relands = (om_o > 0.0) & (tau_p < m_fore)
-    relands &= ~reach
-    free &= ~relands
-    th_new = np.where(free, th_o, th_p)
-    tau_new = np.where(free, tau_o, tau_p)
-    om_new = np.where(free, om_o, (th_new - th) / dt)
-    return th_new, tau_new, om_new, lifts, reach, free
-
-
-# ---- missed heel strike and the FSM state ---------------------------------------------------
-
-
-def missed_heel_strike(
-    hold: NDArray[np.intp],
-    th_hold: FloatArray,
-    m_pass: FloatArray,
-    th: FloatArray,
-    new_th: FloatArray,
-    new_om: FloatArray,
-    new_tau: FloatArray,
-    dt: float,
-) -> None:
-    """Missed heel strike: the swing controller holds position against the rolling load,
-    ``theta' = theta_hs + m_pass / k_hold``, ``tau = m_pass``. Written in place into the
-    cycles `hold` (indices) of new_th [deg], new_om [deg/s] and new_tau [N m], (n,) each;
-    the other cycles keep their step."""
-    th_h = th_hold[hold]
-    new_th[hold] = th_h
-    new_om[hold] = (th_h - th[hold]) / dt
-    new_tau[hold] = m_pass[hold]
-
-
-# ---- FSM 0: swing and the events of the whole trajectory ---------------------------------
 
 
 def swing(

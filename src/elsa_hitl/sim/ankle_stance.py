@@ -1,12 +1,11 @@
 """The stance integration of the ankle model: the chunked driver of `simulate_cycles`.
 
-Stance is integrated with semi-implicit Euler (damping implicit) for all cycles at once, one
-step of ``dt`` per loop iteration (`stance_step`), from heel strike to each cycle's toe-off.
-What does not depend on the state (the body-load moments and the shank progression, below) is
-computed for `chunk` steps at a time, and the samples are stored in time-major tiles written
-to the cycle-major trajectories tile by tile. The step of each phase is in `ankle_phases`;
-this module selects which one each cycle is in and applies the FSM transitions. The
-operations and their order are those of the original single loop (bit-identical output).
+Stance is integrated with semi-implicit Euler (damping implicit) from heel strike to each
+cycle's toe-off, one step of ``dt`` at a time. What does not depend on the state (the
+body-load moments and the shank progression, below) is computed here with NumPy for `chunk`
+steps at a time; the steps themselves, every phase of Eq. 3.1 and the FSM transitions, run in
+the compiled kernel `stance_kernel.stance_steps`, which writes the samples straight into the
+cycle-major trajectories.
 """
 
 from __future__ import annotations
@@ -17,16 +16,10 @@ from typing import TYPE_CHECKING
 import numpy as np
 from numpy.typing import NDArray
 
-from elsa_hitl.device import (
-    FSM_EARLY_STANCE,
-    FSM_PUSH_OFF,
-    FSM_ROLLOVER,
-    FSM_SWING,
-    Actuator,
-    FixedController,
-)
+from elsa_hitl.device import FSM_EARLY_STANCE, FSM_SWING, Actuator, FixedController
 from elsa_hitl.healthy import GRAVITY, StanceShapes
 from elsa_hitl.sim import ankle_phases as ph
+from elsa_hitl.sim import stance_kernel as kernel
 
 if TYPE_CHECKING:
     from elsa_hitl.sim.ankle_model import BodyModel, CycleInputs
@@ -100,68 +93,6 @@ def drive_terms(
     }
 
 
-@dataclass
-class StanceState:
-    """The integration state of every cycle at the current sample (arrays of shape (n,)), with
-    what the loop derives from it only when it changes (gains, ramp span, FSM state)."""
-
-    th: FloatArray
-    """Ankle angle [deg]."""
-    om: FloatArray
-    """Ankle velocity [deg/s]."""
-    foot_flat: NDArray[np.bool_]
-    """The forefoot has landed (end of the heel rocker)."""
-    rollover: NDArray[np.bool_]
-    """FSM 2 entered (dorsiflexion over the flat foot)."""
-    triggered: NDArray[np.bool_]
-    """FSM 3 entered (theta reached theta_trig)."""
-    heel_off: NDArray[np.bool_]
-    """The heel is lifted (forefoot rocker)."""
-    at_target: NDArray[np.bool_]
-    """The foot reached the push-off target angle."""
-    t_trig: FloatArray
-    """Trigger time [s], NaN before."""
-    t_heel: FloatArray
-    """Heel-off time [s], NaN before."""
-    motor0: FloatArray
-    """Motor torque at the trigger, start of the push-off ramp [N m]."""
-    span: FloatArray
-    """tau_lim - motor0, the rise of the push-off ramp [N m]."""
-    armed: NDArray[np.bool_]
-    """In rollover and not yet triggered (the cycles that can fire)."""
-    fsm: NDArray[np.int8]
-    """FSM state of the sample: 3 after the trigger, 2 in rollover, else 1; 0 (swing mode)
-    where the heel strike was missed."""
-    gains: ph.RockerGains
-    """Eq. 3.1 gains of the flat foot (`ankle_phases.RockerGains`), rebuilt at rollover."""
-    heel_rocker: bool = True
-    """Some cycle may still be in the heel rocker (False once none is: it stays so)."""
-    rolling_in: bool = True
-    """Some cycle may still enter rollover (False once every live one has: it stays so)."""
-
-    @classmethod
-    def at_heel_strike(cls, su: StanceSetup) -> StanceState:
-        inputs = su.inputs
-        n = inputs.theta_hs.shape[0]
-        no = np.zeros(n, bool)
-        return cls(
-            th=inputs.theta_hs.astype(float).copy(),
-            om=np.zeros(n),
-            foot_flat=no.copy(),
-            rollover=no.copy(),
-            triggered=no.copy(),
-            heel_off=no.copy(),
-            at_target=no.copy(),
-            t_trig=np.full(n, np.nan),
-            t_heel=np.full(n, np.nan),
-            motor0=np.zeros(n),
-            span=inputs.tau_lim - np.zeros(n),
-            armed=no.copy(),
-            fsm=np.where(inputs.missed_hs, FSM_SWING, FSM_EARLY_STANCE).astype(np.int8),
-            gains=ph.RockerGains.of(no, inputs.d_plant, su.den_f_dors, su.den_f_plant, su.ctl),
-        )
-
-
 @dataclass(frozen=True)
 class StanceSetup:
     """The constants of the stance steps, computed once per `simulate_cycles` call."""
@@ -206,188 +137,84 @@ class StepMasks:
         return cls(write, np.where(hold, 0, write), nxt, np.flatnonzero(hold))
 
 
-@dataclass
-class Tiles:
-    """Stance samples in time-major tiles of `chunk` steps (a contiguous row per step), written
-    to the cycle-major arrays tile by tile; the torque tile has one more row, since a step
-    writes the torque of the next sample."""
+@dataclass(frozen=True)
+class StanceEnd:
+    """What the swing and the events need from stance, arrays of shape (n,)."""
 
-    theta: FloatArray
-    omega: FloatArray
-    tau: FloatArray
-    fsm: NDArray[np.int8]
-    chunk: int
-
-    def __post_init__(self) -> None:
-        n = self.theta.shape[0]
-        self.th = np.zeros((self.chunk, n))
-        self.om = np.zeros((self.chunk, n))
-        self.state = np.zeros((self.chunk, n), dtype=np.int8)
-        self.torque = np.zeros((self.chunk + 1, n))
-
-    def flush(self, j0: int, rows: int, tau_rows: int) -> None:
-        self.theta[:, j0 : j0 + rows] = self.th[:rows].T
-        self.omega[:, j0 : j0 + rows] = self.om[:rows].T
-        self.fsm[:, j0 : j0 + rows] = self.state[:rows].T
-        self.tau[:, j0 : j0 + tau_rows] = self.torque[:tau_rows].T
-
-    def next_tile(self, j: int) -> None:
-        """Write the full tile that ends before step j and start the next one."""
-        self.flush(j - self.chunk, self.chunk, self.chunk)
-        self.torque[0] = self.torque[self.chunk]
-        for tile in (self.th, self.om, self.state, self.torque[1:]):
-            tile.fill(0)
+    th: FloatArray
+    """Ankle angle at the last stance sample [deg]."""
+    om: FloatArray
+    """Ankle velocity at the last stance sample [deg/s]."""
+    t_trig: FloatArray
+    """Push-off trigger time [s], NaN when it never fired."""
+    t_heel: FloatArray
+    """Heel-off time [s], NaN when the heel never lifted."""
 
 
-def stance_step(
-    j: int,
-    tn: float,
-    st: StanceState,
-    su: StanceSetup,
-    masks: StepMasks,
-    terms: dict[str, FloatArray],
-    r: int,
-    tiles: Tiles,
-) -> None:
-    """One stance step of every cycle, sample j to j + 1 (time tn = t_j + dt [s]): the phase
-    steps of `ankle_phases`, the selection of each cycle's phase, the missed heel strike
-    override, the stored samples and the FSM transitions. Branches no live cycle is in are
-    skipped, and the branch results of cycles not in them are not used (exact)."""
-    inputs, ctl, dt = su.inputs, su.ctl, su.dt
-    th, om = st.th, st.om
-    write = masks.write > j
-    live = masks.live > j
-    np.copyto(tiles.th[r], th, where=write)
-    np.copyto(tiles.om[r], om, where=write)
-    np.copyto(tiles.state[r], st.fsm, where=write)
-    if j == 0:
-        tiles.torque[0, :] = np.where(inputs.missed_hs, 0.0, ctl.k_plant * (th - ctl.theta_eq))
-
-    th_f, tau_f, body_drive = ph.ankle_rocker(
-        th, terms["body_drive0"][r], st.gains, ctl, su.body, dt
-    )
-    lands: NDArray[np.bool_] | None = None
-    if st.heel_rocker:
-        not_flat = ~st.foot_flat
-        if (live & not_flat).any():
-            th_h, lands, tau_heel = ph.heel_rocker(
-                th, terms["m_heel"][r], inputs.d_plant, su.den_h, terms["phi"][r], not_flat, ctl, dt
-            )
-            flat = st.foot_flat | lands
-            new_th = np.where(flat, th_f, th_h)
-            new_tau = np.where(flat, tau_f, tau_heel)
-        else:
-            st.heel_rocker = False
-    if lands is None:
-        # every live foot is flat; new_th / new_tau alias th_f / tau_f, whose push-off and
-        # missed heel strike entries advance never reads (those cycles cannot fire)
-        new_th, new_tau = th_f, tau_f
-    new_om = (new_th - th) / dt
-    push = None
-    po = live & st.triggered
-    if po.any():
-        cycles = ph.PushOffCycles(
-            po, th, om, terms["m_fore"][r], body_drive, terms["den_o"][r], st.motor0, st.span,
-            inputs.tau_lim, st.t_trig, st.heel_off, st.at_target,
-        )  # fmt: skip
-        th_p, tau_p, om_p, lifts, reach, free = ph.push_off(
-            tn, cycles, su.c, ctl, su.act, su.body, dt
-        )
-        np.copyto(new_th, th_p, where=po)
-        np.copyto(new_tau, tau_p, where=po)
-        np.copyto(new_om, om_p, where=po)
-        push = (lifts, reach, free)
-    if masks.hold.size:
-        ph.missed_heel_strike(
-            masks.hold, terms["th_hold"][r], terms["m_pass"][r], th, new_th, new_om, new_tau, dt
-        )
-    # the next sample's torque (n_stance_max < n_steps, so j + 1 is always a sample)
-    np.copyto(tiles.torque[r + 1], new_tau, where=masks.nxt > j)
-    advance(st, live, write, tn, new_th, new_om, th_f, tau_f, lands, push, su)
-
-
-def advance(
-    st: StanceState,
-    live: NDArray[np.bool_],
-    write: NDArray[np.bool_],
-    tn: float,
-    new_th: FloatArray,
-    new_om: FloatArray,
-    th_f: FloatArray,
-    tau_f: FloatArray,
-    lands: NDArray[np.bool_] | None,
-    push: tuple[NDArray[np.bool_], NDArray[np.bool_], NDArray[np.bool_]] | None,
-    su: StanceSetup,
-) -> None:
-    """The FSM transitions of a step, applied to the cycles still in stance (live; missed heel
-    strikes excluded), all arrays (n,): foot flat when the forefoot lands (lands, None outside
-    the heel rocker); FSM 2 once the flat foot dorsiflexes faster than the rollover onset
-    velocity; FSM 3 when theta reaches theta_trig (the motor ramp starts from the controller's
-    active torque then, ``max(tau - tau_s, 0)``); heel off and target reached as the push-off
-    step found (push: lifts, reach, free; None without a cycle in push-off, when they are all
-    False). The stored cycles (write) take the step."""
-    if lands is not None:
-        st.foot_flat |= live & lands
-    if st.rolling_in:
-        enter = live & ~st.rollover
-        if enter.any():
-            enter &= st.foot_flat
-            enter &= new_om > su.body.rollover_onset_velocity
-            if enter.any():
-                st.rollover |= enter
-                st.armed |= enter
-                st.fsm[enter] = FSM_ROLLOVER
-                st.gains = ph.RockerGains.of(
-                    st.rollover, su.inputs.d_plant, su.den_f_dors, su.den_f_plant, su.ctl
-                )
-        else:
-            st.rolling_in = False
-    fire = st.armed & live
-    fire &= new_th >= su.inputs.theta_trig
-    if fire.any():
-        np.copyto(st.motor0, np.maximum(tau_f - ph.spring(th_f, su.act), 0.0), where=fire)
-        st.span = su.inputs.tau_lim - st.motor0
-        np.copyto(st.t_trig, tn, where=fire)
-        st.triggered |= fire
-        st.armed &= ~fire
-        st.fsm[fire] = FSM_PUSH_OFF
-    if push is not None:
-        lifts, reach, free = push
-        np.copyto(st.t_heel, tn, where=lifts & np.isnan(st.t_heel))
-        np.copyto(st.heel_off, free, where=live)
-        st.at_target |= reach
-    np.copyto(st.th, new_th, where=write)
-    np.copyto(st.om, new_om, where=write)
+def step_gains(su: StanceSetup) -> FloatArray:
+    """The constants of a stance step, (16,), in the order of `stance_kernel.GAIN_NAMES`."""
+    ctl, act, body = su.ctl, su.act, su.body
+    values = [
+        ctl.k_plant, ctl.theta_eq, ctl.k_dors, ctl.d_dors, su.den_f_dors,
+        body.body_damping, body.rollover_onset_velocity, act.spring_k, act.spring_theta0,
+        body.body_stiffness, ctl.rise_time_s, act.stall_torque, act.no_load_velocity,
+        act.max_velocity, ctl.theta_tar, su.c,
+    ]  # fmt: skip
+    return np.array(values, dtype=np.float64)
 
 
 def integrate_stance(
     su: StanceSetup,
     shapes: StanceShapes,
     t_grid: FloatArray,
-    tiles: Tiles,
-) -> StanceState:
-    """The chunked integration driver of stance: semi-implicit Euler from heel strike to
-    toe-off for every cycle; the state-independent drive terms are computed `chunk` steps at
-    a time and the samples are written tile by tile. Sample j is the state at t_j; each step
-    solves the state at t_{j+1} implicitly."""
+    out: tuple[FloatArray, FloatArray, FloatArray, NDArray[np.int8]],
+    chunk: int = 64,
+) -> StanceEnd:
+    """Semi-implicit Euler from heel strike to toe-off for every cycle: the state-independent
+    drive terms are computed `chunk` steps at a time and the compiled kernel takes the steps.
+    out = (theta, omega, tau, fsm), each (n, n_steps) and zero on entry, receives the stance
+    samples (sample j is the state at t_j; each step solves the state at t_{j+1} implicitly);
+    samples past a cycle's toe-off stay zero."""
     inputs, body, dt = su.inputs, su.body, su.dt
+    n = inputs.theta_hs.shape[0]
     n_stance_max = int(np.ceil(su.t_stance.max() / dt)) + 1
     l_heel = body.l_heel if inputs.l_heel is None else inputs.l_heel
     l_heel_c = l_heel if np.ndim(l_heel) == 0 else np.asarray(l_heel)[None, :]
     phi0 = inputs.theta_hs - inputs.contact_angle
-    st = StanceState.at_heel_strike(su)
     masks = StepMasks.of(t_grid, su)
-    chunk = tiles.chunk
-    terms: dict[str, FloatArray] = {}
-    for j, t in enumerate(t_grid[:n_stance_max].tolist()):
-        if j % chunk == 0:
-            t_rows = t_grid[j : min(j + chunk, n_stance_max)][:, None]
-            terms = drive_terms(t_rows, dt, inputs, shapes, body, su.t_stance, phi0, l_heel_c, su.c)
-            if j > 0:
-                tiles.next_tile(j)
-        stance_step(j, t + dt, st, su, masks, terms, j % chunk, tiles)
-    j_last_tile = (n_stance_max - 1) // chunk * chunk
-    rows_left = n_stance_max - j_last_tile
-    n_steps = tiles.theta.shape[1]
-    tiles.flush(j_last_tile, rows_left, min(rows_left + 1, n_steps - j_last_tile))
-    return st
+    cycles = np.vstack(
+        [
+            inputs.d_plant,
+            inputs.tau_lim,
+            inputs.theta_trig,
+            np.broadcast_to(su.den_h, (n,)),
+            np.broadcast_to(su.den_f_plant, (n,)),
+        ]
+    ).astype(np.float64)
+    counts = np.vstack([masks.write, masks.live, masks.nxt]).astype(np.int64)
+    missed = np.ascontiguousarray(inputs.missed_hs, dtype=np.bool_)
+    gains = step_gains(su)
+    zeros = np.zeros(n)
+    state = np.vstack(
+        [
+            inputs.theta_hs.astype(float),
+            zeros,
+            np.full(n, np.nan),
+            np.full(n, np.nan),
+            zeros,
+            inputs.tau_lim - zeros,
+        ]
+    )
+    flags = np.zeros((len(kernel.FLAG_ROWS), n), dtype=np.bool_)
+    fsm_state = np.where(missed, FSM_SWING, FSM_EARLY_STANCE).astype(np.int8)
+    grid = np.ascontiguousarray(t_grid, dtype=np.float64)
+    for j0 in range(0, n_stance_max, chunk):
+        j1 = min(j0 + chunk, n_stance_max)
+        terms = drive_terms(
+            grid[j0:j1][:, None], dt, inputs, shapes, body, su.t_stance, phi0, l_heel_c, su.c
+        )
+        drive = np.stack([np.broadcast_to(terms[k], (j1 - j0, n)) for k in kernel.DRIVE_ROWS])
+        kernel.stance_steps(
+            j0, j1, grid, dt, drive, cycles, counts, missed, gains, state, flags, fsm_state, out
+        )
+    return StanceEnd(th=state[0], om=state[1], t_trig=state[2], t_heel=state[3])

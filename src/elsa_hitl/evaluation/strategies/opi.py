@@ -62,28 +62,34 @@ def smallest_curvature(model: OPIModel) -> float:
 
 def transition_set(blocks: list[MeasuredBlock]) -> TransitionSet:
     """The walked blocks, in order, as the pipeline's TransitionSet (consecutive blocks with
-    valid cycles form the real transitions; ratings z-scored over these blocks)."""
-    rows = []
-    state_frames = []
-    for b, block in enumerate(blocks):
-        p = np.asarray(block.parameters, float)
-        rows.append(
-            {
-                "participant": "P",
-                "block": b,
-                **dict(zip(TUNED_PARAMETERS, p.tolist(), strict=True)),
-                "comfort": float(block.comfort),
-                "assistance": float(block.assistance),
-            }
-        )
-        s = np.asarray(block.states, float).reshape(-1, len(STATE_COLUMNS))
-        frame = pd.DataFrame(s, columns=list(STATE_COLUMNS))
-        frame.insert(0, "cycle", np.arange(len(s)))
-        frame.insert(0, "block", b)
-        frame.insert(0, "participant", "P")
-        state_frames.append(frame)
-    states = pd.concat(state_frames, ignore_index=True)
-    return build_transition_set(states, pd.DataFrame(rows))
+    valid cycles form the real transitions; ratings z-scored over these blocks): the states
+    and blocks tables of `build_transitions`, with participant "P" and blocks numbered from 0,
+    built in one pass, then the pipeline's `build_transition_set`."""
+    n_state = len(STATE_COLUMNS)
+    states = [np.asarray(b.states, float).reshape(-1, n_state) for b in blocks]
+    counts = np.array([len(s) for s in states], dtype=np.int64)
+    values = np.vstack(states) if states else np.empty((0, n_state))
+    table = pd.DataFrame(
+        {
+            "participant": np.full(len(values), "P", dtype=object),
+            "block": np.repeat(np.arange(len(blocks), dtype=np.int64), counts),
+            "cycle": np.concatenate([np.arange(n, dtype=np.int64) for n in counts])
+            if len(blocks)
+            else np.empty(0, np.int64),
+            **{col: values[:, i] for i, col in enumerate(STATE_COLUMNS)},
+        }
+    )
+    params = np.array([np.asarray(b.parameters, float) for b in blocks]).reshape(-1, 3)
+    rows = pd.DataFrame(
+        {
+            "participant": ["P"] * len(blocks),
+            "block": np.arange(len(blocks), dtype=np.int64),
+            **{name: params[:, i] for i, name in enumerate(TUNED_PARAMETERS)},
+            "comfort": [float(b.comfort) for b in blocks],
+            "assistance": [float(b.assistance) for b in blocks],
+        }
+    )
+    return build_transition_set(table, rows)
 
 
 def trainable(data: TransitionSet) -> TransitionSet:

@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import dataclasses
+import os
 
 import pandas as pd
 import pytest
@@ -11,6 +12,7 @@ import yaml
 from elsa_hitl.evaluation.strategies import StrategySettings
 from elsa_hitl.evaluation.strategies.opi import OPIStrategySettings
 from elsa_hitl.evaluation.study import (
+    WORKER_MALLOC,
     ClosedLoopSettings,
     open_client,
     run_dataset_size,
@@ -89,3 +91,21 @@ def test_thesis_opi_is_the_thesis_baseline_unchanged() -> None:
     assert s.strategies.thesis_opi.config == OPIConfig()
     assert s.strategies.thesis_opi.every == 0  # trained once, after the protocol blocks
     assert s.strategies.iterated_opi.config == OPIConfig()
+
+
+def _allocator_environment() -> dict[str, str | None]:
+    return {key: os.environ.get(key) for key in WORKER_MALLOC}
+
+
+def test_local_cluster_workers_start_with_the_allocator_settings(
+    monkeypatch: pytest.MonkeyPatch,
+) -> None:
+    """The settings reach the worker processes (glibc reads them when a process starts, so
+    they must be in the environment the nanny spawns with, not set later). The nanny leaves
+    them in this process's environment, from which a later worker would inherit them: start
+    without them."""
+    for key in WORKER_MALLOC:
+        monkeypatch.delenv(key, raising=False)
+    with open_client("", 1) as client:
+        seen = client.run(_allocator_environment)
+    assert list(seen.values()) == [dict(WORKER_MALLOC)]

@@ -10,7 +10,10 @@ Prints, in one run:
    against the 5-minute target;
 5. on a LocalCluster, the same small study with the workers' allocator as Dask's nanny sets
    it (MALLOC_TRIM_THRESHOLD_=65536) and again with `study.WORKER_MALLOC`, in alternation
-   after 4., with the ratio and whether the episodes are identical.
+   after 4., with the ratio and whether the episodes are identical;
+6. the same small study with Dask's statistical profiler on in the workers (Dask's default)
+   and off (`study.WORKER_CONFIG`), in alternation, with the ratio and whether the episodes
+   are identical.
 Usage: python benchmarks/bench_closed_loop.py [--participants 2] [--seeds 1] [--budget 10]
        [--workers 2]
 """
@@ -133,6 +136,7 @@ def main() -> None:
     )
     if args.workers > 0 and not settings.scheduler:
         allocator_comparison(world, settings, episodes, t_study)
+        profiler_comparison(world, settings, episodes, t_study)
     print(episodes.groupby("strategy", sort=False)["final_regret"].median().round(3).to_string())
     walked = sum(1 for n in STRATEGIES if n not in ("clinician_default", "oracle"))
     default_eps = DEFAULT.participants * DEFAULT.seeds
@@ -171,6 +175,32 @@ def allocator_comparison(
         f"workers' allocator: Dask's nanny (MALLOC_TRIM_THRESHOLD_=65536) {dask_s:.1f} s, "
         f"study.WORKER_MALLOC {ours_s:.1f} s (best of {len(times['ours'])}): "
         f"{dask_s / ours_s:.2f}x; episodes identical: {same}"
+    )
+
+
+def profiler_comparison(
+    world: CohortWorld, settings: ClosedLoopSettings, episodes: pd.DataFrame, first: float
+) -> None:
+    """The small study on a LocalCluster with the workers' profiler on (Dask's default), then
+    off (ours), twice in alternation."""
+    ours = study_module.WORKER_CONFIG
+    times: dict[str, list[float]] = {"on": [], "off": [first]}
+    same = True
+    for name in ("on", "off", "on", "off"):
+        study_module.WORKER_CONFIG = {} if name == "on" else ours
+        try:
+            with open_client(settings.scheduler, settings.workers) as client:
+                t = time.perf_counter()
+                again, _ = run_study(world, list(STRATEGIES), settings, client)
+                times[name].append(time.perf_counter() - t)
+        finally:
+            study_module.WORKER_CONFIG = ours
+        same &= again.equals(episodes)
+    on_s, off_s = min(times["on"]), min(times["off"])
+    print(
+        f"workers' profiler: on (Dask's default) {on_s:.1f} s, off (study.WORKER_CONFIG) "
+        f"{off_s:.1f} s (best of {len(times['on'])} and {len(times['off'])}): "
+        f"{on_s / off_s:.2f}x; episodes identical: {same}"
     )
 
 

@@ -12,11 +12,12 @@ Prints, side by side in one run, blocks per second of
 * seconds per block of `simulate_blocks` at each B of BLOCK_BATCHES (10, 40, 60) of the
   commit before the exact block-simulator speed-ups (BLOCKS_BASELINE), of the first round of
   them (BLOCKS_ROUND1), of the last commit with the NumPy stance loop (KERNEL_BASELINE, before
-  the compiled `sim.stance_kernel`) and of this tree, on identical inputs (a 20-member cohort,
+  the compiled `sim.stance_kernel`), of the last commit with the NumPy drive terms, swing
+  and resampling (SWING_BASELINE) and of this tree, on identical inputs (a 20-member cohort,
   one thread, best of REPEATS), each in a subprocess, and the ratios of this tree to each;
 * seconds per block of the environment `walk_many` (simulation + feature extraction, what
   the closed-loop study pays per walked block) at the study's batches (WALK_BATCHES) of
-  KERNEL_BASELINE and of this tree, the same way.
+  KERNEL_BASELINE, SWING_BASELINE and this tree, the same way, in alternation.
 Usage: python benchmarks/bench_environment.py [batch] [old_blocks]
 """
 
@@ -40,6 +41,7 @@ BASELINE = "a724e5d"
 BLOCKS_BASELINE = "aad147f"
 BLOCKS_ROUND1 = "6f82f5b"
 KERNEL_BASELINE = "e1b23a3"
+SWING_BASELINE = "c0b8373"
 BLOCK_BATCHES = (10, 40, 60)
 WALK_BATCHES = (15, 30)
 REPEATS = 3
@@ -134,22 +136,25 @@ def baseline(n_blocks: int) -> tuple[float, float] | None:
 
 def block_seconds() -> list[list[float]] | None:
     """s/block of simulate_blocks at each of BLOCK_BATCHES: [BLOCKS_BASELINE, BLOCKS_ROUND1,
-    KERNEL_BASELINE, this tree], or None without git."""
+    KERNEL_BASELINE, SWING_BASELINE, this tree], or None without git."""
     script = _BLOCKS_SCRIPT.format(batches=BLOCK_BATCHES, repeats=REPEATS)
-    runs = [_run_at(c, script) for c in (BLOCKS_BASELINE, BLOCKS_ROUND1, KERNEL_BASELINE, None)]
+    commits = (BLOCKS_BASELINE, BLOCKS_ROUND1, KERNEL_BASELINE, SWING_BASELINE, None)
+    runs = [_run_at(c, script) for c in commits]
     return None if any(r is None for r in runs) else [r for r in runs if r is not None]
 
 
 def walk_seconds() -> list[list[float]] | None:
-    """s/block of walk_many at each of WALK_BATCHES: [KERNEL_BASELINE, this tree] (the same
-    inputs, in alternation so that a change of the machine's load hits both), or None
-    without git."""
+    """s/block of walk_many at each of WALK_BATCHES: [KERNEL_BASELINE, SWING_BASELINE, this
+    tree] (the same inputs, twice in alternation so that a change of the machine's load hits
+    all; the better of the two), or None without git."""
     script = _WALK_SCRIPT.format(batches=WALK_BATCHES, repeats=REPEATS)
-    found = [_run_at(c, script) for c in (KERNEL_BASELINE, None, KERNEL_BASELINE, None)]
+    commits = (KERNEL_BASELINE, SWING_BASELINE, None)
+    found = [_run_at(c, script) for _ in range(2) for c in commits]
     runs = [r for r in found if r is not None]
     if len(runs) < len(found):
         return None
-    return [np.minimum(runs[0], runs[2]).tolist(), np.minimum(runs[1], runs[3]).tolist()]
+    k = len(commits)
+    return [np.minimum(runs[i], runs[i + k]).tolist() for i in range(k)]
 
 
 def main(batch: int, old_blocks: int) -> None:
@@ -201,7 +206,7 @@ def main(batch: int, old_blocks: int) -> None:
     print(f"{'truth oracle J(p) evaluations/s':38s}{oracle:10.1f}")
     blocks = block_seconds()
     if blocks is not None:
-        names = (BLOCKS_BASELINE, BLOCKS_ROUND1, KERNEL_BASELINE)
+        names = (BLOCKS_BASELINE, BLOCKS_ROUND1, KERNEL_BASELINE, SWING_BASELINE)
         print(
             f"{'simulate_blocks s/block':30s}"
             + "".join(f"{c:>10s}" for c in (*names, "this tree"))
@@ -216,10 +221,19 @@ def main(batch: int, old_blocks: int) -> None:
             )
     walks = walk_seconds()
     if walks is not None:
-        print(f"{'walk_many s/block':30s}{KERNEL_BASELINE:>10s}{'this tree':>10s}{'ratio':>10s}")
+        names = (KERNEL_BASELINE, SWING_BASELINE)
+        print(
+            f"{'walk_many s/block':30s}"
+            + "".join(f"{c:>10s}" for c in (*names, "this tree"))
+            + "".join(f"{'ratio ' + c:>15s}" for c in names)
+        )
         for k, b in enumerate(WALK_BATCHES):
-            old_s, new_s = walks[0][k], walks[1][k]
-            print(f"{f'  batch {b}':30s}{old_s:10.4f}{new_s:10.4f}{old_s / new_s:9.2f}x")
+            t = [run[k] for run in walks]
+            print(
+                f"{f'  batch {b}':30s}"
+                + "".join(f"{x:10.4f}" for x in t)
+                + "".join(f"{x / t[-1]:14.2f}x" for x in t[:-1])
+            )
 
 
 if __name__ == "__main__":

@@ -12,6 +12,7 @@ import pytest
 import yaml
 
 from elsa_hitl.campaign.axes import AXIS_NAMES, get_axis
+from elsa_hitl.figures import style
 from elsa_hitl.learn.config import OPIConfig
 from elsa_hitl.learn.opi import OPIModel, train
 from elsa_hitl.learn.validate import ValidationSettings, validate
@@ -116,9 +117,11 @@ class _Called(Exception):
 def test_notebook_07_given_only_the_axis_runs_that_axis_values(axis, monkeypatch):
     """`papermill notebooks/07_ablation.ipynb out.ipynb -p axis <axis>`: papermill injects
     `axis = ...` after the parameters cell; the stage then receives that axis's own values
-    (the params.yaml defaults), never another axis's."""
+    (the params.yaml defaults), never another axis's. The figure stamp, which the notebook
+    derives from data/raw (absent before the DAG has run), is a fixed one here."""
     parameters, body = _notebook_07_code()
     calls = []
+    monkeypatch.setattr(style, "raw_data_stamp", lambda: style.COHORT_STAMP)
 
     def fake_run_ablate(axis_name, ablations, **kwargs):
         calls.append((axis_name, ablations[axis_name], kwargs))

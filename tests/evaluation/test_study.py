@@ -12,6 +12,7 @@ import yaml
 from elsa_hitl.evaluation.strategies import StrategySettings
 from elsa_hitl.evaluation.strategies.opi import OPIStrategySettings
 from elsa_hitl.evaluation.study import (
+    WORKER_CONFIG,
     WORKER_MALLOC,
     ClosedLoopSettings,
     open_client,
@@ -109,3 +110,23 @@ def test_local_cluster_workers_start_with_the_allocator_settings(
     with open_client("", 1) as client:
         seen = client.run(_allocator_environment)
     assert list(seen.values()) == [dict(WORKER_MALLOC)]
+
+
+def _worker_config() -> dict[str, object]:
+    import dask
+
+    return {key: dask.config.get(key) for key in WORKER_CONFIG}
+
+
+def test_local_cluster_workers_run_without_the_profiler() -> None:
+    """The workers' Dask configuration has the statistical profiler off (Dask's default is
+    on, so this fails without `WORKER_CONFIG`), and this process's configuration is left as
+    it was."""
+    import dask
+
+    before = {key: dask.config.get(key) for key in WORKER_CONFIG}
+    with open_client("", 1) as client:
+        seen = client.run(_worker_config)
+    assert list(seen.values()) == [dict(WORKER_CONFIG)]
+    assert before == {"distributed.worker.profile.enabled": True}
+    assert {key: dask.config.get(key) for key in WORKER_CONFIG} == before

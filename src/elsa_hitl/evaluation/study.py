@@ -299,6 +299,12 @@ memory stays with the worker up to 1 GiB and arrays up to 32 MiB come from its h
 numbers do not change, only where the memory comes from. A remote cluster (`scheduler`)
 keeps its own settings: set these variables in its workers' environment there."""
 
+WORKER_CONFIG = {"distributed.worker.profile.enabled": False}
+"""Dask settings of the LocalCluster's workers: no statistical profiler. It samples the
+running task's Python stack every 10 ms for the dashboard's profile page, which this study
+never reads: the small study of benchmarks/bench_closed_loop.py took 1.12x as long with it.
+The numbers do not change. A remote cluster keeps its own configuration."""
+
 
 @contextlib.contextmanager
 def open_client(scheduler: str = "", workers: int = 2, processes: bool = True) -> Iterator[Any]:
@@ -318,10 +324,11 @@ def open_client(scheduler: str = "", workers: int = 2, processes: bool = True) -
     extra: dict[str, Any] = {}
     if processes:  # the nanny sets these before the worker imports numpy
         extra["env"] = {"OMP_NUM_THREADS": "1", "OPENBLAS_NUM_THREADS": "1", "MKL_NUM_THREADS": "1"}
-    # the allocator reads its variables when a process starts: before the nanny spawns it
+    # the allocator reads its variables when a process starts: before the nanny spawns it;
+    # the nanny hands the worker the configuration in force when it starts
     spawn_env = {f"distributed.nanny.pre-spawn-environ.{k}": v for k, v in WORKER_MALLOC.items()}
     with (
-        dask.config.set(spawn_env),
+        dask.config.set({**spawn_env, **WORKER_CONFIG}),
         LocalCluster(  # type: ignore[no-untyped-call]
             n_workers=workers,
             threads_per_worker=1,

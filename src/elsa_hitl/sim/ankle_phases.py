@@ -1,17 +1,18 @@
-"""Swing and the events of the ankle model's trajectories, and the helpers of stance.
+"""Swing and the events of the ankle model's trajectories.
 
 `ankle_model.simulate_cycles` calls these after stance (the stance loop is in `ankle_stance`,
 the step of each stance phase, with its equation, in `stance_kernel`): swing (FSM 0) on a
-minimum-jerk path, the time of maximal plantarflexion and the end of push-off; and the
-interpolation and spring of the stance drive terms. Arrays are vectorised over cycles.
+minimum-jerk path (its samples formed in compiled loops, numba), the time of maximal
+plantarflexion and the end of push-off. Arrays are vectorised over cycles.
 
 Units: theta [deg], omega [deg/s], torque [N m] (plantarflexion positive), time [s].
 """
 
 from __future__ import annotations
 
-from typing import TYPE_CHECKING
+from typing import TYPE_CHECKING, Any
 
+import numba
 import numpy as np
 from numpy.typing import NDArray
 
@@ -26,14 +27,6 @@ if TYPE_CHECKING:
 FloatArray = NDArray[np.float64]
 
 RAD_PER_DEG = np.pi / 180.0
-
-
-def interp_steps(x: FloatArray, xp: FloatArray, fp: FloatArray) -> FloatArray:
-    """np.interp of a (steps, cycles) array, evaluated cycle by cycle: x then rises from one
-    element to the next, which numpy's interval search exploits; the values are the same."""
-    if x.ndim != 2:
-        return np.asarray(np.interp(x, xp, fp), dtype=float)
-    return np.asarray(np.interp(np.ascontiguousarray(x.T), xp, fp).T, dtype=float)
 
 
 def swing(
@@ -58,55 +51,142 @@ def swing(
     ``c4 = -15 D + 8 V``, ``c5 = 6 D - 3 V``; torque ``-(I_foot a + b_sw omega)`` plus the
     stance torque at toe-off released as ``exp(-(t - t_to) / t_release)``. Evaluated on the
     swing samples only, element by element as on the whole grid; a cycle i fills only its
-    first n_cols[i] samples (n, default n_steps: all), the rest of its row is left as it is."""
+    first n_cols[i] samples (n, default n_steps: all), the rest of its row is left as it is.
+
+    The swing samples of every row (from its first sample at or past toe-off to its last
+    column) are laid out one row after another (`_swing_times`); NumPy takes the powers of
+    s and the release's exponential on them (its own exp and pow, as the vectorised form
+    this replaces), and `_swing_write` forms the samples and writes them into the rows."""
     n, n_steps = theta.shape
     if not all(a.flags.c_contiguous for a in (theta, omega, tau, fsm)):
         raise ValueError("swing writes into C-contiguous trajectories")
     t_sw = inputs.stride_s - t_stance
     t_move = ctl.swing_return_fraction * t_sw
-    # the swing of a row is the tail from its first sample at or past toe-off (t_grid rises)
-    # to its last column; (row, column) pairs in row-major order, as np.nonzero gives them
     j_sw = np.searchsorted(t_grid, t_stance, side="left")
     end = np.full(n, n_steps) if n_cols is None else np.minimum(n_cols, n_steps)
-    counts = np.maximum(end - j_sw, 0)
-    rows = np.repeat(np.arange(n), counts)
-    cols = np.arange(rows.shape[0]) - np.repeat(np.cumsum(counts) - counts - j_sw, counts)
-    flat = rows * n_steps + cols  # the same elements by flat index
-    # per-row values spread over a row's swing samples by np.repeat (the values x[rows])
-    tm = np.repeat(t_move, counts)
-    # t_j >= t_stance on swing samples, so since >= +0.0 and s = since / tm >= 0: the lower
-    # clip of s (and a max(since, 0)) are the identity
-    since = t_grid[cols] - np.repeat(t_stance, counts)
-    q = since / tm
+    counts = np.maximum(end - j_sw, 0).astype(np.int64)
     big_d = inputs.theta_hs_next - th_to
     big_v = om_to * t_move
     c3, c4, c5 = 10 * big_d - 6 * big_v, -15 * big_d + 8 * big_v, 6 * big_d - 3 * big_v
-    # once the return is done (s = 1, so s**k = 1) the angle holds its end value and the
-    # velocity and acceleration are zero: the polynomial is evaluated on the moving samples,
-    # where s = q < 1 (the upper clip of s is the identity too). q rises along a row, so the
-    # moving samples of a row are the first ones of its swing, m_counts of them
-    moving = np.flatnonzero(q < 1.0)
-    starts = np.cumsum(counts) - counts
-    m_counts = np.searchsorted(moving, starts + counts) - np.searchsorted(moving, starts)
-    theta_sw = np.repeat(th_to + (big_v + c3 + c4 + c5), counts)
-    vel = np.zeros(rows.shape[0])
-    sm, tmm = q[moving], tm[moving]
-    v_m, c3_m, c4_m, c5_m = (np.repeat(x, m_counts) for x in (big_v, c3, c4, c5))
-    s2, s3, s4, s5 = sm**2, sm**3, sm**4, sm**5
-    theta_sw[moving] = np.repeat(th_to, m_counts) + (v_m * sm + c3_m * s3 + c4_m * s4 + c5_m * s5)
-    vel_m = (v_m + 3 * c3_m * s2 + 4 * c4_m * s3 + 5 * c5_m * s4) / tmm
-    acc_m = (6 * c3_m * sm + 12 * c4_m * s2 + 20 * c5_m * s3) / tmm**2
-    vel[moving] = vel_m
-    np.ravel(theta)[flat] = theta_sw
-    np.ravel(omega)[flat] = vel
-    # the low-level current loop ramps the stance torque down after toe-off: the release
-    # term r; where the return is done, the swing torque -(I a + b omega) is -0.0 and
-    # -0.0 + r is r, so the sum is only formed on the moving samples (addition commutes)
+    # t_j >= t_stance on swing samples, so since >= +0.0 and s = since / t_move >= 0; once
+    # the return is done (s >= 1) the angle holds its end value, velocity and acceleration
+    # are zero and the swing torque -(I a + b omega) is -0.0, which leaves the release as it is
+    held = th_to + (big_v + c3 + c4 + c5)
     tau_to = tau[np.arange(n), np.clip(np.rint(t_stance / dt).astype(int) - 1, 0, n_steps - 1)]
-    tau_sw = np.repeat(tau_to, counts) * np.exp(-since / ctl.torque_release_s)
-    tau_sw[moving] += -(body.foot_inertia * RAD_PER_DEG * acc_m + body.swing_damping * vel_m)
-    np.ravel(tau)[flat] = tau_sw
-    np.ravel(fsm)[flat] = FSM_SWING
+    total = int(counts.sum())
+    release_arg = np.empty(total)
+    s = np.empty(total)
+    _swing_times(
+        np.ascontiguousarray(t_grid, dtype=np.float64), t_stance, t_move, j_sw.astype(np.int64),
+        counts, ctl.torque_release_s, release_arg, s,
+    )  # fmt: skip
+    release = np.exp(release_arg)
+    s2, s3, s4, s5 = s**2, s**3, s**4, s**5
+    rows = np.vstack([th_to, held, big_v, c3, c4, c5, t_move, tau_to]).astype(np.float64)
+    _swing_write(
+        j_sw.astype(np.int64), counts, rows, s, s2, s3, s4, s5, release,
+        body.foot_inertia * RAD_PER_DEG, body.swing_damping, theta, omega, tau, fsm,
+    )  # fmt: skip
+
+
+@numba.njit(cache=True, nogil=True)
+def _swing_times(
+    t_grid: Any,
+    t_stance: Any,
+    t_move: Any,
+    j_sw: Any,
+    counts: Any,
+    t_release: float,
+    release_arg: Any,
+    s: Any,
+) -> None:
+    """For the swing samples of every row, one row after another: the release exponent
+    ``-(t_j - t_to) / t_release`` and ``s = (t_j - t_to) / t_move``, into (total,) buffers."""
+    k = 0
+    for i in range(counts.shape[0]):
+        for c in range(counts[i]):
+            since = t_grid[j_sw[i] + c] - t_stance[i]
+            release_arg[k] = -since / t_release
+            s[k] = since / t_move[i]
+            k += 1
+
+
+@numba.njit(cache=True, nogil=True)
+def _swing_write(
+    j_sw: Any,
+    counts: Any,
+    rows: Any,
+    s: Any,
+    s2: Any,
+    s3: Any,
+    s4: Any,
+    s5: Any,
+    release: Any,
+    inertia: float,
+    damping: float,
+    theta: Any,
+    omega: Any,
+    tau: Any,
+    fsm: Any,
+) -> None:
+    """The swing samples of `swing` from the buffers of `_swing_times` (and their powers and
+    exponential), written into the rows; rows (8, n): th_to, the held end angle, V, c3, c4,
+    c5, t_move and the toe-off torque. While s < 1 (the return moving; s rises along a row):
+    ``theta = theta_to + (V s + c3 s^3 + c4 s^4 + c5 s^5)``, ``omega = (V + 3 c3 s^2 +
+    4 c4 s^3 + 5 c5 s^4) / t_move``, ``a = (6 c3 s + 12 c4 s^2 + 20 c5 s^3) / t_move^2`` and
+    ``tau = tau_to e + -(I a + b omega)``; after it the held angle, zero velocity, ``tau_to e``."""
+    k = 0
+    for i in range(counts.shape[0]):
+        th_to, held, v, c3, c4, c5 = (
+            rows[0, i],
+            rows[1, i],
+            rows[2, i],
+            rows[3, i],
+            rows[4, i],
+            rows[5, i],
+        )
+        tm, tau_to = rows[6, i], rows[7, i]
+        for c in range(counts[i]):
+            j = j_sw[i] + c
+            q = s[k]
+            torque = tau_to * release[k]
+            if q < 1.0:
+                theta[i, j] = th_to + (v * q + c3 * s3[k] + c4 * s4[k] + c5 * s5[k])
+                vel = (v + 3 * c3 * s2[k] + 4 * c4 * s3[k] + 5 * c5 * s4[k]) / tm
+                acc = (6 * c3 * q + 12 * c4 * s2[k] + 20 * c5 * s3[k]) / (tm * tm)
+                omega[i, j] = vel
+                tau[i, j] = torque + -(inertia * acc + damping * vel)
+            else:
+                theta[i, j] = held
+                omega[i, j] = 0.0
+                tau[i, j] = torque
+            fsm[i, j] = FSM_SWING
+            k += 1
+
+
+@numba.njit(cache=True, nogil=True)
+def _push_off_end(
+    omega: Any, tau: Any, t_grid: Any, t_trig: Any, t_end: Any, j_last: Any, j_end: Any
+) -> None:
+    """Compiled body of `push_off_end`: j_end (n,) receives each row's end step (any step for
+    a row without a trigger, whose end is NaN)."""
+    for i in range(tau.shape[0]):
+        trig = t_trig[i]
+        j_end[i] = j_last[i]
+        if np.isnan(trig):
+            continue
+        best, j_peak = -np.inf, 0
+        for j in range(tau.shape[1]):
+            if t_grid[j] >= trig:
+                p = -tau[i, j] * omega[i, j]
+                if p > best:
+                    best, j_peak = p, j
+        for j in range(j_peak + 1, tau.shape[1]):
+            if t_grid[j] > t_end[i]:
+                break
+            if -tau[i, j] * omega[i, j] <= 0.0:
+                j_end[i] = j
+                break
 
 
 def max_plantarflexion_time(
@@ -138,27 +218,16 @@ def push_off_end(
     push-off); NaN without a trigger [s]. omega, tau (n, n_steps) [deg/s, N m], t_grid
     (n_steps,), t_trig and t_stance (n,) [s]; the trajectories are finite.
 
-    The search for the end runs on the head of the grid, the columns up to the latest window
-    end; of the rest of a row (after every trigger) only its largest power counts: above the
-    head's peak, the row's first peak lies past its window and it has no end (the window's
-    end is taken, as for a row without a sample P <= 0 after its peak). The same result as
-    the argmax over the whole row. Zero columns (`simulate_cycles` n_cols) have P = 0, which
-    the held end of each swing (zero velocity) has before them, so they cannot be the peak."""
-    n, n_steps = tau.shape
+    Row by row in compiled code (`_push_off_end`): the first largest power at or after the
+    trigger over the whole row (np.argmax's tie rule), then the first sample past it inside
+    the window with P <= 0, else the window's end. Zero columns (`simulate_cycles` n_cols)
+    have P = 0, which the held end of each swing (zero velocity) has before them, so they
+    cannot be the first peak."""
     t_end = t_stance + 6 * ctl.torque_release_s
-    n_head = min(int(np.searchsorted(t_grid, t_end.max(), side="right")), n_steps)
-    head = slice(0, n_head)
-    power = -tau[:, head] * omega[:, head]
-    after_trig = t_grid[None, head] >= np.nan_to_num(t_trig, nan=np.inf)[:, None]
-    peak_search = np.where(after_trig, power, -np.inf)
-    j_peak = np.argmax(peak_search, axis=1)
-    past_peak = np.arange(n_head)[None, :] > j_peak[:, None]
-    near_stance = t_grid[None, head] <= t_end[:, None]
-    ended = past_peak & near_stance & (power <= 0.0)
-    if n_head < n_steps:
-        # max(-tau omega) = -min(tau omega), bit for bit (negation is exact)
-        tail_peak = -np.min(tau[:, n_head:] * omega[:, n_head:], axis=1)
-        ended[tail_peak > peak_search[np.arange(n), j_peak]] = False
-    j_last = np.minimum(np.rint(t_end / dt).astype(int), n_steps - 1)
-    j_end = np.where(ended.any(axis=1), np.argmax(ended, axis=1), j_last)
+    n_steps = tau.shape[1]
+    j_last = np.minimum(np.rint(t_end / dt).astype(np.int64), n_steps - 1)
+    j_end = np.empty(tau.shape[0], dtype=np.int64)
+    _push_off_end(
+        omega, tau, np.ascontiguousarray(t_grid, dtype=np.float64), t_trig, t_end, j_last, j_end
+    )
     return np.asarray(np.where(np.isnan(t_trig), np.nan, t_grid[j_end]))

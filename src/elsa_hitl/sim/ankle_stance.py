@@ -1,11 +1,10 @@
-"""The stance integration of the ankle model: the chunked driver of `simulate_cycles`.
+"""The stance integration of the ankle model: the driver of `simulate_cycles`.
 
 Stance is integrated with semi-implicit Euler (damping implicit) from heel strike to each
-cycle's toe-off, one step of ``dt`` at a time. What does not depend on the state (the
-body-load moments and the shank progression, below) is computed here with NumPy for `chunk`
-steps at a time; the steps themselves, every phase of Eq. 3.1 and the FSM transitions, run in
-the compiled kernel `stance_kernel.stance_steps`, which writes the samples straight into the
-cycle-major trajectories.
+cycle's toe-off, one step of ``dt`` at a time, in the compiled kernel
+`stance_kernel.stance_steps` (every phase of Eq. 3.1, the state-independent drive terms and
+the FSM transitions), which writes the samples straight into the cycle-major trajectories;
+this module gathers the constants of the steps and the masks of the stored ones.
 """
 
 from __future__ import annotations
@@ -18,79 +17,12 @@ from numpy.typing import NDArray
 
 from elsa_hitl.device import FSM_EARLY_STANCE, FSM_SWING, Actuator, FixedController
 from elsa_hitl.healthy import GRAVITY, StanceShapes
-from elsa_hitl.sim import ankle_phases as ph
 from elsa_hitl.sim import stance_kernel as kernel
 
 if TYPE_CHECKING:
     from elsa_hitl.sim.ankle_model import BodyModel, CycleInputs
 
 FloatArray = NDArray[np.float64]
-
-
-# ---- body load: the state-independent drive of the stance steps ------------------------------
-
-
-def shank_progression(
-    u: FloatArray, shapes: StanceShapes, body: BodyModel, phi0: FloatArray, amp: FloatArray
-) -> FloatArray:
-    """Intended shank progression over the flat foot at stance fraction u [deg]:
-    ``phi(u) = phi0 + A (P(u) + e clip((u - u_peak) / (1 - u_peak), 0, 1))`` with P the
-    healthy progression shape, A the participant's amplitude and e the post-peak share."""
-    base = ph.interp_steps(np.clip(u, 0.0, 1.0), shapes.u, shapes.progression)
-    extra = body.post_peak_progression * np.clip(
-        (u - shapes.u_peak) / (1.0 - shapes.u_peak), 0.0, 1.0
-    )
-    return phi0 + amp * (base + extra)
-
-
-def drive_terms(
-    t: FloatArray,
-    dt: float,
-    inputs: CycleInputs,
-    shapes: StanceShapes,
-    body: BodyModel,
-    t_stance: FloatArray,
-    phi0: FloatArray,
-    l_heel: FloatArray | float,
-    c: float,
-) -> dict[str, FloatArray]:
-    """The state-independent terms of the steps at times t (a column (steps, 1)) for every
-    cycle (rows: steps, columns: cycles), with the same operations in the same order as a
-    step would do them. With ``u = t_{j+1} / t_stance`` and the load share
-    ``w = g_load W(u)`` (healthy shape W):
-
-    * ``m_heel = -w m g l_heel clip(1 - u / u_cop, 0, 1)``, the heel-lever moment (FSM 1);
-    * ``m_fore = w m g l_fore``, the moment of the body weight at the forefoot (FSM 3);
-    * ``body_drive0 = k_b phi + b_b dphi/dt``, the shank progression's pull on the flat foot;
-    * ``m_pass = w m g x_cop`` with ``x_cop = -l_heel + (l_heel + l_fore) u``, the rolling
-      load a position-holding controller meets (missed heel strike), ``th_hold`` its angle;
-    * ``den_o``, the implicit denominator of the heel-off dynamics (load-scaled damping).
-    """
-    m = inputs.mass_kg
-    tn = t + dt
-    u = tn / t_stance[None, :]
-    uc = np.clip(u, 0.0, 1.0)
-    w = inputs.load_gain[None, :] * ph.interp_steps(uc, shapes.u, shapes.load_share)
-    amp = inputs.progression_amp
-    phi = shank_progression(u, shapes, body, phi0, amp)
-    phidot = (phi - shank_progression(t / t_stance[None, :], shapes, body, phi0, amp)) / dt
-    lever = l_heel * np.clip(1.0 - u / shapes.u_cop_at_ankle, 0.0, 1.0)
-    x_cop = -l_heel + (l_heel + body.l_fore) * uc
-    m_pass = w * m[None, :] * GRAVITY * x_cop
-    return {
-        "phi": phi,
-        "body_drive0": body.body_stiffness * phi + body.body_damping * phidot,
-        "m_fore": w * m[None, :] * GRAVITY * body.l_fore,
-        "m_heel": -w * m[None, :] * GRAVITY * lever,
-        "den_o": 1.0
-        + c
-        * body.push_off_damping
-        * (
-            body.unloaded_damping_share + (1.0 - body.unloaded_damping_share) * np.clip(w, 0.0, 1.0)
-        ),
-        "m_pass": m_pass,
-        "th_hold": inputs.theta_hs[None, :] + m_pass / body.hold_stiffness,
-    }
 
 
 @dataclass(frozen=True)
@@ -124,8 +56,6 @@ class StepMasks:
     """write, and 0 for missed heel strikes (the cycles the phase steps and FSM update)."""
     nxt: NDArray[np.intp]
     """Steps with t_j < t_stance and t_j + dt < t_stance (the next sample's torque is stored)."""
-    hold: NDArray[np.intp]
-    """Indices of the cycles whose heel strike is missed."""
 
     @classmethod
     def of(cls, t_grid: FloatArray, su: StanceSetup) -> StepMasks:
@@ -133,8 +63,7 @@ class StepMasks:
         t_stance is the first step the comparison fails."""
         write = np.searchsorted(t_grid, su.t_stance, side="left")
         nxt = np.minimum(write, np.searchsorted(t_grid + su.dt, su.t_stance, side="left"))
-        hold = su.inputs.missed_hs
-        return cls(write, np.where(hold, 0, write), nxt, np.flatnonzero(hold))
+        return cls(write, np.where(su.inputs.missed_hs, 0, write), nxt)
 
 
 @dataclass(frozen=True)
@@ -168,32 +97,48 @@ def integrate_stance(
     shapes: StanceShapes,
     t_grid: FloatArray,
     out: tuple[FloatArray, FloatArray, FloatArray, NDArray[np.int8]],
-    chunk: int = 64,
 ) -> StanceEnd:
-    """Semi-implicit Euler from heel strike to toe-off for every cycle: the state-independent
-    drive terms are computed `chunk` steps at a time and the compiled kernel takes the steps.
-    out = (theta, omega, tau, fsm), each (n, n_steps) and zero on entry, receives the stance
-    samples (sample j is the state at t_j; each step solves the state at t_{j+1} implicitly);
-    samples past a cycle's toe-off stay zero."""
-    inputs, body, dt = su.inputs, su.body, su.dt
+    """Semi-implicit Euler from heel strike to toe-off for every cycle, in the compiled kernel
+    (its drive terms included). out = (theta, omega, tau, fsm), each (n, n_steps) and zero on
+    entry, receives the stance samples (sample j is the state at t_j; each step solves the
+    state at t_{j+1} implicitly); samples past a cycle's toe-off stay zero."""
+    inputs, body = su.inputs, su.body
     n = inputs.theta_hs.shape[0]
-    n_stance_max = int(np.ceil(su.t_stance.max() / dt)) + 1
     l_heel = body.l_heel if inputs.l_heel is None else inputs.l_heel
-    l_heel_c = l_heel if np.ndim(l_heel) == 0 else np.asarray(l_heel)[None, :]
-    phi0 = inputs.theta_hs - inputs.contact_angle
     masks = StepMasks.of(t_grid, su)
-    cycles = np.vstack(
-        [
-            inputs.d_plant,
-            inputs.tau_lim,
-            inputs.theta_trig,
-            np.broadcast_to(su.den_h, (n,)),
-            np.broadcast_to(su.den_f_plant, (n,)),
-        ]
-    ).astype(np.float64)
+    rows = {
+        "d_plant": inputs.d_plant,
+        "tau_lim": inputs.tau_lim,
+        "theta_trig": inputs.theta_trig,
+        "den_h": su.den_h,
+        "den_f_plant": su.den_f_plant,
+        "t_stance": su.t_stance,
+        "load_gain": inputs.load_gain,
+        "mass_kg": inputs.mass_kg,
+        "progression_amp": inputs.progression_amp,
+        "phi0": inputs.theta_hs - inputs.contact_angle,
+        "l_heel": l_heel,
+        "theta_hs": inputs.theta_hs,
+    }
+    cycles = np.vstack([np.broadcast_to(rows[k], (n,)) for k in kernel.CYCLE_ROWS])
     counts = np.vstack([masks.write, masks.live, masks.nxt]).astype(np.int64)
     missed = np.ascontiguousarray(inputs.missed_hs, dtype=np.bool_)
-    gains = step_gains(su)
+    consts = {
+        "u_peak": shapes.u_peak,
+        "post_peak_span": 1.0 - shapes.u_peak,
+        "post_peak_progression": body.post_peak_progression,
+        "u_cop_at_ankle": shapes.u_cop_at_ankle,
+        "l_fore": body.l_fore,
+        "gravity": GRAVITY,
+        "c_push_off_damping": su.c * body.push_off_damping,
+        "unloaded_damping_share": body.unloaded_damping_share,
+        "loaded_damping_share": 1.0 - body.unloaded_damping_share,
+        "hold_stiffness": body.hold_stiffness,
+    }
+    xp = shapes.u
+    slopes = [np.append((fp[1:] - fp[:-1]) / (xp[1:] - xp[:-1]), np.nan)
+              for fp in (shapes.load_share, shapes.progression)]  # fmt: skip
+    shape = np.vstack([xp, shapes.load_share, shapes.progression, *slopes]).astype(np.float64)
     zeros = np.zeros(n)
     state = np.vstack(
         [
@@ -207,14 +152,18 @@ def integrate_stance(
     )
     flags = np.zeros((len(kernel.FLAG_ROWS), n), dtype=np.bool_)
     fsm_state = np.where(missed, FSM_SWING, FSM_EARLY_STANCE).astype(np.int8)
-    grid = np.ascontiguousarray(t_grid, dtype=np.float64)
-    for j0 in range(0, n_stance_max, chunk):
-        j1 = min(j0 + chunk, n_stance_max)
-        terms = drive_terms(
-            grid[j0:j1][:, None], dt, inputs, shapes, body, su.t_stance, phi0, l_heel_c, su.c
-        )
-        drive = np.stack([np.broadcast_to(terms[k], (j1 - j0, n)) for k in kernel.DRIVE_ROWS])
-        kernel.stance_steps(
-            j0, j1, grid, dt, drive, cycles, counts, missed, gains, state, flags, fsm_state, out
-        )
+    kernel.stance_steps(
+        np.ascontiguousarray(t_grid, dtype=np.float64),
+        su.dt,
+        cycles.astype(np.float64),
+        counts,
+        missed,
+        step_gains(su),
+        np.array([consts[k] for k in kernel.CONST_NAMES], dtype=np.float64),
+        shape,
+        state,
+        flags,
+        fsm_state,
+        out,
+    )
     return StanceEnd(th=state[0], om=state[1], t_trig=state[2], t_heel=state[3])

@@ -13,6 +13,7 @@ from __future__ import annotations
 from dataclasses import dataclass
 from typing import Any
 
+import numba
 import numpy as np
 import pandas as pd
 from numpy.typing import ArrayLike, NDArray
@@ -34,21 +35,58 @@ FloatArray = NDArray[np.float64]
 def _sample_block(
     traj: CycleTrajectories, hs_times: FloatArray, t_out: FloatArray
 ) -> tuple[FloatArray, FloatArray, FloatArray, NDArray[np.int8]]:
-    """Resample concatenated cycles at the block times t_out (linear interpolation)."""
-    idx = np.clip(np.searchsorted(hs_times, t_out, side="right") - 1, 0, len(hs_times) - 2)
-    local = (t_out - hs_times[idx]) / traj.dt
-    j0 = np.clip(np.floor(local).astype(int), 0, traj.theta.shape[1] - 2)
-    frac = local - j0
-    out = []
-    n_col = traj.theta.shape[1]
-    flat0 = idx * n_col + j0  # the same elements as arr[idx, j0], by flat index
-    for arr in (traj.theta, traj.omega, traj.tau):
-        flat = np.ravel(arr)
-        out.append(flat.take(flat0) * (1 - frac) + flat.take(flat0 + 1) * frac)
-    fsm = np.ravel(traj.fsm).take(
-        idx * n_col + np.clip(np.rint(local).astype(int), 0, traj.fsm.shape[1] - 1)
+    """Resample concatenated cycles at the block times t_out (n_out,) [s], rising: sample k
+    lies in the cycle i whose heel strike hs_times[i] is the last at or before it (clipped to
+    the cycles), at the local step ``x = (t_k - hs_i) / dt`` between steps ``j = floor(x)``
+    (clipped to the row) and j + 1, ``y = y_j (1 - f) + y_{j+1} f`` with ``f = x - j``; the
+    state channel takes the nearest step, ``rint(x)`` (clipped). Returns theta, omega, tau
+    (n_out,) and the state codes (n_out,) int8."""
+    n_out = t_out.shape[0]
+    out = np.empty((3, n_out))
+    fsm = np.empty(n_out, dtype=np.int8)
+    _sample_steps(
+        np.ascontiguousarray(hs_times, dtype=np.float64),
+        np.ascontiguousarray(t_out, dtype=np.float64),
+        traj.dt,
+        traj.theta,
+        traj.omega,
+        traj.tau,
+        traj.fsm,
+        out,
+        fsm,
     )
     return out[0], out[1], out[2], fsm
+
+
+@numba.njit(cache=True, nogil=True)
+def _sample_steps(
+    hs: Any,
+    t_out: Any,
+    dt: float,
+    theta: Any,
+    omega: Any,
+    tau: Any,
+    fsm_in: Any,
+    out: Any,
+    fsm: Any,
+) -> None:
+    """Compiled body of `_sample_block` (linear interpolation; the cycle index searched
+    forward, as t_out rises)."""
+    n_col = theta.shape[1]
+    last = hs.shape[0] - 1
+    i = 0  # the number of heel strikes at or before t, less one, as searchsorted(side="right")
+    for k in range(t_out.shape[0]):
+        t = t_out[k]
+        while i < last + 1 and hs[i] <= t:
+            i += 1
+        row = min(max(i - 1, 0), last - 1)
+        local = (t - hs[row]) / dt
+        j0 = min(max(int(np.floor(local)), 0), n_col - 2)
+        frac = local - j0
+        out[0, k] = theta[row, j0] * (1 - frac) + theta[row, j0 + 1] * frac
+        out[1, k] = omega[row, j0] * (1 - frac) + omega[row, j0 + 1] * frac
+        out[2, k] = tau[row, j0] * (1 - frac) + tau[row, j0 + 1] * frac
+        fsm[k] = fsm_in[row, min(max(int(np.rint(local)), 0), n_col - 1)]
 
 
 def _int8_with_na(values: FloatArray) -> pd.api.extensions.ExtensionArray:

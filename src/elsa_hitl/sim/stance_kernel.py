@@ -1,12 +1,12 @@
 """The stance step of the ankle model, compiled: every phase of Eq. 3.1, cycle by cycle.
 
-`ankle_stance.integrate_stance` calls `stance_steps` once per chunk of steps; each call
-advances every cycle over the chunk with semi-implicit Euler (damping implicit) and writes its
-samples straight into the cycle-major trajectories. Cycles are independent, so the kernel runs
-a cycle's steps one after another in scalar code (numba, compiled once and cached on disk);
-the operations and their order are those of the former NumPy loop, element by element, so the
-trajectories are the same to the last bit (tests/sim/test_stance_kernel.py holds a stored
-known answer).
+`ankle_stance.integrate_stance` calls `stance_steps` once; it advances every cycle from heel
+strike to toe-off with semi-implicit Euler (damping implicit) and writes its samples straight
+into the cycle-major trajectories. Cycles are independent, so the kernel runs a cycle's steps
+one after another in scalar code (numba, compiled once and cached on disk), the
+state-independent drive of each step included; the operations and their order are those of
+the former NumPy loop and its drive terms, element by element, so the trajectories are the
+same to the last bit (tests/sim/test_stance_kernel.py holds a stored known answer).
 
 Units: theta [deg], omega [deg/s], torque [N m] (plantarflexion positive), time [s].
 A step from the state at t_j (``th``, ``om``) to t_{j+1} = t_j + dt:
@@ -35,6 +35,21 @@ A step from the state at t_j (``th``, ``om``) to t_{j+1} = t_j + dt:
 * missed heel strike: the swing controller holds position against the rolling load,
   ``theta' = theta_hs + m_pass / k_hold``, ``tau = m_pass``; no FSM transition.
 
+Drive terms (they do not depend on the state): with ``u = t_{j+1} / t_stance``, ``u_c`` its
+clip to [0, 1] and the load share ``w = g_load W(u_c)`` (healthy shape W, linear
+interpolation as np.interp):
+
+* the intended shank progression over the flat foot ``phi(u) = phi0 + A (P(u_c) + e
+  clip((u - u_peak) / (1 - u_peak), 0, 1))`` (healthy progression shape P, the participant's
+  amplitude A, post-peak share e), ``dphi = (phi(u) - phi(t_j / t_stance)) / dt``;
+* ``m_heel = -w m g l_heel clip(1 - u / u_cop, 0, 1)``, the heel-lever moment (FSM 1);
+* ``m_fore = w m g l_fore``, the moment of the body weight at the forefoot (FSM 3);
+* ``m_pass = w m g x_cop`` with ``x_cop = -l_heel + (l_heel + l_fore) u_c``, the rolling
+  load a position-holding controller meets (missed heel strike), held at
+  ``theta_hs + m_pass / k_hold``;
+* ``b(w) = b_po (s_u + (1 - s_u) clip(w, 0, 1))``, the load-scaled damping of the heel-off
+  dynamics (unloaded share s_u).
+
 FSM transitions after a step: foot flat when the forefoot lands; FSM 2 once the flat foot
 dorsiflexes faster than the rollover onset velocity; FSM 3 when theta reaches theta_trig (the
 motor ramp starts from the controller's active torque ``max(tau - tau_s, 0)``).
@@ -56,15 +71,14 @@ _PUSH_OFF = np.int8(FSM_PUSH_OFF)
 
 @numba.njit(cache=True, nogil=True)
 def _stance_steps(
-    j0: int,
-    j1: int,
     t_grid: Any,
     dt: float,
-    drive: Any,
     cyc: Any,
     counts: Any,
     missed: Any,
     gains: Any,
+    consts: Any,
+    shape: Any,
     state: Any,
     flags: Any,
     fsm_state: Any,
@@ -79,10 +93,20 @@ def _stance_steps(
     rise, stall, no_load, v_max, th_tar, c = (
         gains[10], gains[11], gains[12], gains[13], gains[14], gains[15],
     )  # fmt: skip
+    u_peak, post_span, post_peak, u_cop, l_fore = (
+        consts[0], consts[1], consts[2], consts[3], consts[4],
+    )  # fmt: skip
+    gravity, c_damp, unloaded, loaded, k_hold = (
+        consts[5], consts[6], consts[7], consts[8], consts[9],
+    )  # fmt: skip
+    xp, load, prog, load_slope, prog_slope = shape[0], shape[1], shape[2], shape[3], shape[4]
     n = cyc.shape[1]
     for i in range(n):
         d_plant, tau_lim, th_trig, den_h, den_f_plant = (
             cyc[0, i], cyc[1, i], cyc[2, i], cyc[3, i], cyc[4, i],
+        )  # fmt: skip
+        t_st, g_load, mass, amp, phi0, l_heel, th_hs = (
+            cyc[5, i], cyc[6, i], cyc[7, i], cyc[8, i], cyc[9, i], cyc[10, i], cyc[11, i],
         )  # fmt: skip
         n_write, n_live, n_next = counts[0, i], counts[1, i], counts[2, i]
         th, om, t_trig, t_heel, motor0, span = (
@@ -91,43 +115,63 @@ def _stance_steps(
         foot_flat, rollover, triggered = flags[0, i], flags[1, i], flags[2, i]
         heel_off, at_target, armed = flags[3, i], flags[4, i], flags[5, i]
         code = fsm_state[i]
-        for j in range(j0, min(j1, n_write)):
-            r = j - j0
+        k_u = 0  # interval of the shapes' grid holding u (next step) and u0 (this step)
+        k_0 = 0
+        for j in range(n_write):
             tn = t_grid[j] + dt
             theta[i, j] = th
             omega[i, j] = om
             fsm[i, j] = code
             if j == 0:
                 tau[i, 0] = 0.0 if missed[i] else k_plant * (th - theta_eq)
+            # the drive of the step (module docstring, "drive terms"), at u = t_{j+1} / T
+            u = tn / t_st
+            uc = _clip01(u)
+            k_u = _interval(uc, xp, k_u)
+            w = g_load * _interp(uc, k_u, xp, load, load_slope)
             if j >= n_live:  # missed heel strike: position hold, no transition
-                th_h = drive[6, r, i]
+                x_cop = -l_heel + (l_heel + l_fore) * uc
+                m_pass = w * mass * gravity * x_cop
+                th_h = th_hs + m_pass / k_hold
                 new_th = th_h
                 new_om = (th_h - th) / dt
-                new_tau = drive[5, r, i]
                 if j < n_next:
-                    tau[i, j + 1] = new_tau
+                    tau[i, j + 1] = m_pass
                 th, om = new_th, new_om
                 continue
+            phi = phi0 + amp * (
+                _interp(uc, k_u, xp, prog, prog_slope)
+                + post_peak * _clip01((u - u_peak) / post_span)
+            )
+            u0 = t_grid[j] / t_st
+            uc0 = _clip01(u0)
+            k_0 = _interval(uc0, xp, k_0)
+            phi_0 = phi0 + amp * (
+                _interp(uc0, k_0, xp, prog, prog_slope)
+                + post_peak * _clip01((u0 - u_peak) / post_span)
+            )
+            body_drive0 = kb * phi + bb * ((phi - phi_0) / dt)
             # ankle rocker with the gains of the cycle's phase
             if rollover:
                 k_i, d_i, den = k_dors, d_dors, den_f_dors
             else:
                 k_i, d_i, den = k_plant, d_plant, den_f_plant
-            body_drive = drive[1, r, i] + bb * th / dt
+            body_drive = body_drive0 + bb * th / dt
             th_f = (body_drive + k_i * theta_eq + d_i * th / dt) / den
             tau_f = k_i * (th_f - theta_eq) + d_i * (th_f - th) / dt
             new_th, new_tau = th_f, tau_f
             lands = False
             if not foot_flat:  # heel rocker
-                th_h = (drive[3, r, i] + k_plant * theta_eq + d_plant * th / dt) / den_h
-                lands = th_h <= drive[0, r, i]
+                m_heel = -w * mass * gravity * (l_heel * _clip01(1.0 - u / u_cop))
+                th_h = (m_heel + k_plant * theta_eq + d_plant * th / dt) / den_h
+                lands = th_h <= phi
                 if not lands:
                     new_th = th_h
                     new_tau = k_plant * (th_h - theta_eq) + d_plant * (th_h - th) / dt
             new_om = (new_th - th) / dt
             lifts = reach = free = False
             if triggered:  # push-off
-                m_fore = drive[2, r, i]
+                m_fore = w * mass * gravity * l_fore
                 ramp = _min(_max((tn - t_trig) / rise, 0.0), 1.0)
                 motor = _min(_min(motor0 + span * ramp, tau_lim), _avail(om, stall, no_load))
                 if at_target:
@@ -141,9 +185,10 @@ def _stance_steps(
                 free = heel_off or lifts
                 new_th, new_tau, new_om = th_p, tau_p, (th_p - th) / dt
                 if free:  # forefoot rocker
+                    den_o = 1.0 + c_damp * (unloaded + loaded * _clip01(w))
                     push = m_fore - ks * _max(th - ts0, 0.0) - motor
                     om_start = _min(om, 0.0) if lifts else om
-                    om_o = _max((om_start + c * push) / drive[4, r, i], -v_max)
+                    om_o = _max((om_start + c * push) / den_o, -v_max)
                     th_o = th + om_o * dt
                     reach = at_target or th_o <= th_tar
                     tau_o = 0.0
@@ -186,6 +231,40 @@ def _stance_steps(
 
 
 @numba.njit(cache=True, inline="always")
+def _clip01(x: float) -> float:
+    """np.clip(x, 0.0, 1.0) of a number that is not NaN (numpy's max, then min)."""
+    lo = x if x > 0.0 else 0.0
+    return lo if lo < 1.0 else 1.0
+
+
+@numba.njit(cache=True, inline="always")
+def _interval(x: float, xp: NDArray[np.float64], k: int) -> int:
+    """The last k with xp[k] <= x for a rising grid xp and xp[0] <= x, searched from the
+    guess k (u rises from one step to the next, so the interval moves forward)."""
+    last = xp.shape[0] - 1
+    while k < last and xp[k + 1] <= x:
+        k += 1
+    while k > 0 and xp[k] > x:
+        k -= 1
+    return k
+
+
+@numba.njit(cache=True, inline="always")
+def _interp(
+    x: float, k: int, xp: NDArray[np.float64], fp: NDArray[np.float64], slope: NDArray[np.float64]
+) -> float:
+    """np.interp(x, xp, fp) of a number x in [0, 1] in interval k of xp (`_interval`), as numpy
+    computes it: fp[0] below the grid, fp[k] at a grid point or at and past its end, else
+    ``slope_k (x - xp_k) + fp_k`` with ``slope_k = (fp_{k+1} - fp_k) / (xp_{k+1} - xp_k)``
+    (its NaN fallbacks cannot occur on finite shapes)."""
+    if x < xp[0]:
+        return float(fp[0])
+    if k == xp.shape[0] - 1 or xp[k] == x:
+        return float(fp[k])
+    return float(slope[k] * (x - xp[k]) + fp[k])
+
+
+@numba.njit(cache=True, inline="always")
 def _max(a: float, b: float) -> float:
     """np.maximum of two numbers that are not NaN."""
     return a if a >= b else b
@@ -203,8 +282,16 @@ def _avail(om: float, stall: float, no_load: float) -> float:
     return stall * _max(1.0 - _max(-om, 0.0) / no_load, 0.0)
 
 
-DRIVE_ROWS = ("phi", "body_drive0", "m_fore", "m_heel", "den_o", "m_pass", "th_hold")
-"""The drive terms (`ankle_stance.drive_terms`) in the order of `stance_steps`'s drive."""
+CYCLE_ROWS = (
+    "d_plant", "tau_lim", "theta_trig", "den_h", "den_f_plant", "t_stance", "load_gain",
+    "mass_kg", "progression_amp", "phi0", "l_heel", "theta_hs",
+)  # fmt: skip
+"""The per-cycle constants of a step, in the order of `stance_steps`'s cycles."""
+CONST_NAMES = (
+    "u_peak", "post_peak_span", "post_peak_progression", "u_cop_at_ankle", "l_fore", "gravity",
+    "c_push_off_damping", "unloaded_damping_share", "loaded_damping_share", "hold_stiffness",
+)  # fmt: skip
+"""The constants of the drive terms, in the order of `stance_steps`'s consts."""
 GAIN_NAMES = (
     "k_plant", "theta_eq", "k_dors", "d_dors", "den_f_dors", "body_damping",
     "rollover_onset_velocity", "spring_k", "spring_theta0", "body_stiffness", "rise_time_s",
@@ -218,31 +305,32 @@ FLAG_ROWS = ("foot_flat", "rollover", "triggered", "heel_off", "at_target", "arm
 
 
 def stance_steps(
-    j0: int,
-    j1: int,
     t_grid: NDArray[np.float64],
     dt: float,
-    drive: NDArray[np.float64],
     cycles: NDArray[np.float64],
     counts: NDArray[np.int64],
     missed: NDArray[np.bool_],
     gains: NDArray[np.float64],
+    consts: NDArray[np.float64],
+    shape: NDArray[np.float64],
     state: NDArray[np.float64],
     flags: NDArray[np.bool_],
     fsm_state: NDArray[np.int8],
     out: tuple[NDArray[np.float64], NDArray[np.float64], NDArray[np.float64], NDArray[np.int8]],
 ) -> None:
-    """Advance every cycle over steps j0 <= j < j1 (module docstring), in place.
+    """Advance every cycle over its stored steps (module docstring), in place.
 
-    t_grid (n_steps,) [s]; drive (7, j1 - j0, n) the drive terms of these steps (`DRIVE_ROWS`);
-    cycles (5, n): d_plant, tau_lim, theta_trig, den_h, den_f_plant; counts (3, n) int64: the
-    steps each cycle stores (t_j < t_stance), updates (0 for a missed heel strike) and stores
-    the next torque of; missed (n,) bool; gains (16,) (`GAIN_NAMES`); state (6, n) float
-    (`STATE_ROWS`), flags (6, n) bool (`FLAG_ROWS`) and fsm_state (n,) int8 are updated;
-    out = (theta, omega, tau, fsm), each (n, n_steps), receives sample j of every stored step
-    (and the torque of sample j + 1)."""
+    t_grid (n_steps,) [s]; cycles (12, n) the per-cycle constants (`CYCLE_ROWS`); counts
+    (3, n) int64: the steps each cycle stores (t_j < t_stance), updates (0 for a missed heel
+    strike) and stores the next torque of; missed (n,) bool; gains (16,) (`GAIN_NAMES`);
+    consts (10,) (`CONST_NAMES`); shape (5, m): the healthy shapes' grid u, load share and
+    progression at it, and the slopes of the last two between grid points (last column
+    unused); state (6, n) float (`STATE_ROWS`), flags (6, n) bool (`FLAG_ROWS`) and
+    fsm_state (n,) int8 hold the cycles' start and receive their end; out = (theta, omega,
+    tau, fsm), each (n, n_steps), receives sample j of every stored step (and the torque of
+    sample j + 1)."""
     theta, omega, tau, fsm = out
     _stance_steps(
-        j0, j1, t_grid, dt, drive, cycles, counts, missed, gains, state, flags, fsm_state,
+        t_grid, dt, cycles, counts, missed, gains, consts, shape, state, flags, fsm_state,
         theta, omega, tau, fsm,
     )  # fmt: skip

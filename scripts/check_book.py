@@ -78,6 +78,10 @@ TABLE_CUT = r"""() => Array.from(document.querySelectorAll('article table')).fil
 STRAY = ".cell_output .output.stream, .cell_output .output.stderr, .cell_output .output.text_plain"
 """Cell outputs that are not a result a reader should see (myst-nb's classes)."""
 VIEWPORT = {"width": 1280, "height": 900}
+IDLE_TIMEOUT_MS = 120_000
+"""How long a page may take to settle (no request for 0.5 s) before it counts as a problem:
+generous, as the first pages of a freshly installed Chromium on a loaded 2-core machine
+have taken over 30 s (Playwright's default), which then failed the whole check unnamed."""
 MIN_TEXT_PX = 8.0
 """Smallest text of a figure, in CSS px as shown (elsa_hitl.figures.style.MIN_TEXT_PX)."""
 SVG_TEXTS = r"""() => {
@@ -222,8 +226,14 @@ def check_page(
     )
     page.on("pageerror", lambda e: errors.append(f"script error: {e}"))
     page.on("requestfailed", lambda r: errors.append(f"request failed: {r.url}"))
-    page.goto(path.as_uri(), wait_until="load")
-    page.wait_for_load_state("networkidle")
+    from playwright.sync_api import TimeoutError as PlaywrightTimeout
+
+    page.goto(path.as_uri(), wait_until="load", timeout=IDLE_TIMEOUT_MS)
+    try:
+        page.wait_for_load_state("networkidle", timeout=IDLE_TIMEOUT_MS)
+    except PlaywrightTimeout:  # name the page and go on with the others
+        report.problems.append(f"never settled (requests still open after {IDLE_TIMEOUT_MS} ms)")
+        return report
     has_mathjax = page.evaluate("() => !!(window.MathJax && window.MathJax.startup)")
     if has_mathjax:
         page.evaluate("() => window.MathJax.startup.promise")
@@ -341,8 +351,8 @@ def check_book(html_dir: Path, screenshots: Path | None = None) -> list[PageRepo
             screenshots.mkdir(parents=True, exist_ok=True)
             for name, rel in (("landing", "index.html"), ("figure_page", FIGURE_PAGE)):
                 page = context.new_page()
-                page.goto((html_dir / rel).as_uri(), wait_until="load")
-                page.wait_for_load_state("networkidle")
+                page.goto((html_dir / rel).as_uri(), wait_until="load", timeout=IDLE_TIMEOUT_MS)
+                page.wait_for_load_state("networkidle", timeout=IDLE_TIMEOUT_MS)
                 page.screenshot(path=str(screenshots / f"{name}.png"), full_page=False)
                 page.close()
         browser.close()

@@ -151,6 +151,18 @@ def main() -> None:
     )
 
 
+def _rerun(
+    world: CohortWorld, settings: ClosedLoopSettings, episodes: pd.DataFrame
+) -> tuple[float, bool]:
+    """(seconds, episodes identical to `episodes`) of the small study on a fresh LocalCluster
+    started with the study module's current worker settings."""
+    with open_client(settings.scheduler, settings.workers) as client:
+        t = time.perf_counter()
+        again, _ = run_study(world, list(STRATEGIES), settings, client)
+        seconds = time.perf_counter() - t
+    return seconds, bool(again.equals(episodes))
+
+
 def allocator_comparison(
     world: CohortWorld, settings: ClosedLoopSettings, episodes: pd.DataFrame, first: float
 ) -> None:
@@ -163,13 +175,11 @@ def allocator_comparison(
         for key in ours:  # the nanny leaves its pre-spawn variables in this process's environ
             os.environ.pop(key, None)
         try:
-            with open_client(settings.scheduler, settings.workers) as client:
-                t = time.perf_counter()
-                again, _ = run_study(world, list(STRATEGIES), settings, client)
-                times[name].append(time.perf_counter() - t)
+            seconds, identical = _rerun(world, settings, episodes)
         finally:
             study_module.WORKER_MALLOC = ours
-        same &= again.equals(episodes)
+        times[name].append(seconds)
+        same &= identical
     dask_s, ours_s = min(times["dask"]), min(times["ours"])
     print(
         f"workers' allocator: Dask's nanny (MALLOC_TRIM_THRESHOLD_=65536) {dask_s:.1f} s, "
@@ -189,13 +199,11 @@ def profiler_comparison(
     for name in ("on", "off", "on", "off"):
         study_module.WORKER_CONFIG = {} if name == "on" else ours
         try:
-            with open_client(settings.scheduler, settings.workers) as client:
-                t = time.perf_counter()
-                again, _ = run_study(world, list(STRATEGIES), settings, client)
-                times[name].append(time.perf_counter() - t)
+            seconds, identical = _rerun(world, settings, episodes)
         finally:
             study_module.WORKER_CONFIG = ours
-        same &= again.equals(episodes)
+        times[name].append(seconds)
+        same &= identical
     on_s, off_s = min(times["on"]), min(times["off"])
     print(
         f"workers' profiler: on (Dask's default) {on_s:.1f} s, off (study.WORKER_CONFIG) "

@@ -207,33 +207,29 @@ def main(batch: int, old_blocks: int) -> None:
     blocks = block_seconds()
     if blocks is not None:
         names = (BLOCKS_BASELINE, BLOCKS_ROUND1, KERNEL_BASELINE, SWING_BASELINE)
-        print(
-            f"{'simulate_blocks s/block':30s}"
-            + "".join(f"{c:>10s}" for c in (*names, "this tree"))
-            + "".join(f"{'ratio ' + c:>15s}" for c in names)
-        )
-        for k, b in enumerate(BLOCK_BATCHES):
-            t = [run[k] for run in blocks]
-            print(
-                f"{f'  batch {b}':30s}"
-                + "".join(f"{x:10.4f}" for x in t)
-                + "".join(f"{x / t[-1]:14.2f}x" for x in t[:-1])
-            )
+        print_ratios("simulate_blocks s/block", names, BLOCK_BATCHES, blocks)
     walks = walk_seconds()
     if walks is not None:
-        names = (KERNEL_BASELINE, SWING_BASELINE)
+        print_ratios("walk_many s/block", (KERNEL_BASELINE, SWING_BASELINE), WALK_BATCHES, walks)
+
+
+def print_ratios(
+    title: str, names: tuple[str, ...], batches: tuple[int, ...], runs: list[list[float]]
+) -> None:
+    """A table of s/block per batch (rows) for the commits `names` and this tree (runs, one
+    list per commit, this tree last), with each commit's ratio to this tree."""
+    print(
+        f"{title:30s}"
+        + "".join(f"{c:>10s}" for c in (*names, "this tree"))
+        + "".join(f"{'ratio ' + c:>15s}" for c in names)
+    )
+    for k, b in enumerate(batches):
+        t = [run[k] for run in runs]
         print(
-            f"{'walk_many s/block':30s}"
-            + "".join(f"{c:>10s}" for c in (*names, "this tree"))
-            + "".join(f"{'ratio ' + c:>15s}" for c in names)
+            f"{f'  batch {b}':30s}"
+            + "".join(f"{x:10.4f}" for x in t)
+            + "".join(f"{x / t[-1]:14.2f}x" for x in t[:-1])
         )
-        for k, b in enumerate(WALK_BATCHES):
-            t = [run[k] for run in walks]
-            print(
-                f"{f'  batch {b}':30s}"
-                + "".join(f"{x:10.4f}" for x in t)
-                + "".join(f"{x / t[-1]:14.2f}x" for x in t[:-1])
-            )
 
 
 if __name__ == "__main__":

@@ -71,6 +71,7 @@ def main() -> None:
         thesis_opi_exploration=min(section["thesis_opi_exploration"], args.budget // 2),
         iterated_opi_exploration=min(section["iterated_opi_exploration"], args.budget // 2),
         iterated_opi_every=min(section["iterated_opi_every"], args.budget // 2),
+        default_opi_exploration=min(section["default_opi_exploration"], args.budget // 2),
     )
     settings = settings_from_params(**section)
     members = make_cohort(settings.participants, settings.cohort_seed)

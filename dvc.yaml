@@ -61,6 +61,7 @@ stages:
     - src/elsa_hitl/gait/extract.py
     - src/elsa_hitl/gait/features.py
     - src/elsa_hitl/gait/references.py
+    - src/elsa_hitl/gait/zero_phase.py
     - src/elsa_hitl/healthy.py
     - src/elsa_hitl/nbclean.py
     - src/elsa_hitl/paths.py
@@ -96,6 +97,7 @@ stages:
     - src/elsa_hitl/gait/extract.py
     - src/elsa_hitl/gait/features.py
     - src/elsa_hitl/gait/references.py
+    - src/elsa_hitl/gait/zero_phase.py
     - src/elsa_hitl/healthy.py
     - src/elsa_hitl/nbclean.py
     - src/elsa_hitl/paths.py
@@ -563,6 +565,7 @@ stages:
     - src/elsa_hitl/gait/extract.py
     - src/elsa_hitl/gait/features.py
     - src/elsa_hitl/gait/references.py
+    - src/elsa_hitl/gait/zero_phase.py
     - src/elsa_hitl/healthy.py
     - src/elsa_hitl/learn/config.py
     - src/elsa_hitl/learn/opi/__init__.py
@@ -654,6 +657,7 @@ stages:
       - src/elsa_hitl/gait/extract.py
       - src/elsa_hitl/gait/features.py
       - src/elsa_hitl/gait/references.py
+      - src/elsa_hitl/gait/zero_phase.py
       - src/elsa_hitl/healthy.py
       - src/elsa_hitl/learn/config.py
       - src/elsa_hitl/learn/opi/__init__.py
@@ -735,6 +739,7 @@ stages:
     - src/elsa_hitl/gait/extract.py
     - src/elsa_hitl/gait/features.py
     - src/elsa_hitl/gait/references.py
+    - src/elsa_hitl/gait/zero_phase.py
     - src/elsa_hitl/healthy.py
     - src/elsa_hitl/learn/config.py
     - src/elsa_hitl/learn/opi/__init__.py
@@ -815,6 +820,7 @@ stages:
     - src/elsa_hitl/gait/extract.py
     - src/elsa_hitl/gait/features.py
     - src/elsa_hitl/gait/references.py
+    - src/elsa_hitl/gait/zero_phase.py
     - src/elsa_hitl/healthy.py
     - src/elsa_hitl/learn/config.py
     - src/elsa_hitl/learn/opi/__init__.py
@@ -897,6 +903,7 @@ stages:
     - src/elsa_hitl/gait/extract.py
     - src/elsa_hitl/gait/features.py
     - src/elsa_hitl/gait/references.py
+    - src/elsa_hitl/gait/zero_phase.py
     - src/elsa_hitl/healthy.py
     - src/elsa_hitl/learn/config.py
     - src/elsa_hitl/learn/opi/__init__.py
@@ -988,6 +995,7 @@ stages:
     - src/elsa_hitl/gait/extract.py
     - src/elsa_hitl/gait/features.py
     - src/elsa_hitl/gait/references.py
+    - src/elsa_hitl/gait/zero_phase.py
     - src/elsa_hitl/healthy.py
     - src/elsa_hitl/learn/config.py
     - src/elsa_hitl/learn/opi/__init__.py
@@ -1133,6 +1141,7 @@ stages:
     - src/elsa_hitl/gait/extract.py
     - src/elsa_hitl/gait/features.py
     - src/elsa_hitl/gait/references.py
+    - src/elsa_hitl/gait/zero_phase.py
     - src/elsa_hitl/healthy.py
     - src/elsa_hitl/learn/config.py
     - src/elsa_hitl/learn/opi/__init__.py
@@ -1227,6 +1236,7 @@ stages:
     - src/elsa_hitl/gait/extract.py
     - src/elsa_hitl/gait/features.py
     - src/elsa_hitl/gait/references.py
+    - src/elsa_hitl/gait/zero_phase.py
     - src/elsa_hitl/healthy.py
     - src/elsa_hitl/learn/config.py
     - src/elsa_hitl/learn/opi/__init__.py
@@ -1314,6 +1324,7 @@ stages:
       - src/elsa_hitl/gait/extract.py
       - src/elsa_hitl/gait/features.py
       - src/elsa_hitl/gait/references.py
+      - src/elsa_hitl/gait/zero_phase.py
       - src/elsa_hitl/healthy.py
       - src/elsa_hitl/learn/config.py
       - src/elsa_hitl/learn/opi/__init__.py

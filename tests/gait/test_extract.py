@@ -197,6 +197,8 @@ def test_lowpass_equals_scipy_sosfiltfilt_per_run(block_tables):
     x = np.cumsum(rng.normal(size=(3, 4000)), axis=1)
     x[:, 1000:1010] = np.nan  # shared gap: the rows are filtered together
     x[:, 3990:] = np.nan  # a run too short to filter
+    x[:, 2086:2100] = np.nan
+    x[:, 2114:2120] = np.nan  # 14 samples: longer than an odd order's edge, not its padding
     y = x.copy()
     y[1, 2000:2003] = np.nan  # rows with different gaps are filtered one by one
     for rows in (x, y):
@@ -206,6 +208,10 @@ def test_lowpass_equals_scipy_sosfiltfilt_per_run(block_tables):
                 ref = _reference_lowpass(rows[k], 500.0, 12.0, order)
                 np.testing.assert_array_equal(out[k], ref)
                 np.testing.assert_array_equal(lowpass(rows[k], 500.0, 12.0, order), ref)
+        # a cut-off per row: each row as filtered alone at its own
+        mixed = lowpass_rows(rows, 500.0, [12.0, 20.0, 5.0], 4)
+        for k, cut in enumerate((12.0, 20.0, 5.0)):
+            np.testing.assert_array_equal(mixed[k], _reference_lowpass(rows[k], 500.0, cut, 4))
     angle = block_tables[0]["ankle_angle_deg"].to_numpy(float)
     np.testing.assert_array_equal(
         lowpass(angle, 500.0, 20.0, 4), _reference_lowpass(angle, 500.0, 20.0, 4)
@@ -300,6 +306,26 @@ def test_screen_equals_the_dataframe_screen(block_tables):
         )
         assert got == _reference_screen(frame, rel)
     assert {"outlier", "implausible_stride"} & set(got)
+
+
+def test_nanmedian_rows_equals_numpy_nanmedian():
+    import warnings
+
+    from elsa_hitl.gait.extract import _nanmedian_rows
+
+    rng = np.random.default_rng(11)
+    for _ in range(400):
+        k, m = int(rng.integers(1, 8)), int(rng.integers(1, 200))  # both of numpy's paths
+        x = rng.normal(size=(k, m)) * 10 ** rng.uniform(-3, 3)
+        if rng.random() < 0.5:
+            x = np.round(x, 1)  # ties in the middle
+        x[rng.random((k, m)) < rng.uniform(0, 0.6)] = np.nan
+        if rng.random() < 0.2:
+            x[0] = np.nan  # an all-NaN row: NaN
+        with warnings.catch_warnings():
+            warnings.simplefilter("ignore", RuntimeWarning)
+            np.testing.assert_array_equal(_nanmedian_rows(x), np.nanmedian(x, axis=1))
+    np.testing.assert_array_equal(_nanmedian_rows(np.array([[3.0, 1.0, 2.0, 10.0]])), [2.5])
 
 
 def test_std_equals_nanstd():

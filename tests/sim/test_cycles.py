@@ -55,3 +55,50 @@ def test_blocks_and_scores_in_one_integration_equal_each_alone():
     for cfg, p, (c, s) in zip(cfgs[:2], prev, scores, strict=True):
         c1, s1 = _scores_alone(cfg, p)
         assert np.array_equal(c, c1) and np.array_equal(s, s1)
+
+
+# --- the compiled window sums of _cycle_truth equal the NumPy expressions they replace ----------
+
+
+def test_pairwise_sum_is_numpys_sum_to_the_last_bit():
+    from elsa_hitl.sim.cycles import _pairwise_sum
+
+    rng = np.random.default_rng(3)
+    lengths = [0, 1, 7, 8, 9, 127, 128, 129, 255, 256, 257, 1000, 1399, 4097]
+    lengths += rng.integers(1, 5000, 40).tolist()
+    for n in lengths:
+        a = rng.normal(size=n) * 10.0 ** rng.uniform(-6, 6, size=n)  # magnitudes that round
+        a[rng.random(n) < 0.3] = 0.0
+        assert 0.0 + _pairwise_sum(a, n) == np.sum(a)
+        # the same as a row sum of a 2-D array (the form _cycle_truth replaced)
+        assert 0.0 + _pairwise_sum(a, n) == a[None, :].sum(axis=1)[0]
+    # a naive left-to-right sum differs on such data: the test can tell the orders apart
+    a = rng.normal(size=3000) * 10.0 ** rng.uniform(-6, 6, size=3000)
+    naive = 0.0
+    for x in a:
+        naive += x
+    assert naive != np.sum(a)
+
+
+def test_window_sums_equal_the_numpy_expressions():
+    from elsa_hitl.sim.cycles import _window_sums
+
+    rng = np.random.default_rng(4)
+    n, n_steps, dt = 40, 1400, 0.001
+    tau = rng.normal(size=(n, n_steps)) * 30.0
+    omega = rng.normal(size=(n, n_steps)) * 200.0
+    omega[:, 1000:] = 0.0  # held swing: zero power
+    t_trig = rng.uniform(0.2, 0.6, n)
+    t_end = t_trig + rng.uniform(0.0, 0.5, n)
+    t_trig[0] = np.nan  # no trigger: an empty window
+    t_end[1] = t_trig[1]  # an empty window
+    out = np.empty((4, n))
+    _window_sums(tau, omega, t_trig, t_end, dt, out)
+    t = np.arange(n_steps) * dt
+    win = (t[None, :] >= t_trig[:, None]) & (t[None, :] < t_end[:, None])
+    power = -tau * omega * np.pi / 180.0
+    np.testing.assert_array_equal(out[0], np.where(win, power, 0.0).sum(axis=1))
+    np.testing.assert_array_equal(out[1], np.where(win, np.maximum(power, 0.0), 0.0).sum(axis=1))
+    np.testing.assert_array_equal(out[2], np.where(win, tau, -np.inf).max(axis=1))
+    np.testing.assert_array_equal(out[3], np.where(win, -omega, -np.inf).max(axis=1))
+    assert out[2, 0] == out[2, 1] == -np.inf

@@ -182,7 +182,10 @@ def measure(
     cycles = extract_participant(raw, settings or ExtractSettings(), progress=False)
     ref = participant_reference_values(cfg)
     # the valid rows of the (n_cycles, 6) features, in the column-major layout pandas gives
-    features = cycles[list(FEATURES)].to_numpy(dtype=float)
+    # `cycles[list(FEATURES)].to_numpy()` (formed column by column, without the selection)
+    features = np.empty((len(cycles), len(FEATURES)), order="F")
+    for k, name in enumerate(FEATURES):
+        features[:, k] = cycles[name].to_numpy(dtype=float)
     valid = np.asfortranarray(features[cycles["valid"].to_numpy(dtype=bool)])
     states = valid - ref[None, :]
     return WalkedBlock(

@@ -14,7 +14,6 @@ from typing import Any, Protocol
 import numpy as np
 import pandas as pd
 from numpy.typing import ArrayLike, NDArray
-from scipy import stats
 
 from elsa_hitl.device import TABLE_5_2, TUNED_PARAMETERS
 from elsa_hitl.evaluation.strategies import STRATEGIES
@@ -135,6 +134,8 @@ def wilcoxon_against(
         if len(d) == 0 or np.allclose(d, 0.0):
             stat, p = 0.0, 1.0
         else:
+            from scipy import stats  # imported here: every stage of the study imports this module
+
             res = stats.wilcoxon(pair[name].to_numpy(float), pair[reference].to_numpy(float))
             stat, p = float(res.statistic), float(res.pvalue)
         rows.append(

@@ -22,20 +22,21 @@ response (the deepest angle between heel strike and the earlier of push-off and 
 Table 5.1; searched on the angle filtered at `f1_cutoff_hz`), t_PO,start the entry into the
 push-off state (the signal fallback is the onset of positive power), t_PO,end the time ankle
 power falls back to zero or below after its push-off peak. Signals are filtered with
-zero-phase Butterworth low-pass filters (scipy.signal) over each run of valid samples; empty
-samples stay empty.
+zero-phase Butterworth low-pass filters (designed with scipy.signal, run as its `sosfiltfilt`
+in a compiled loop, `zero_phase`) over each run of valid samples; empty samples stay empty.
 """
 
 from __future__ import annotations
 
 import bisect
 import functools
+from collections.abc import Sequence
 from dataclasses import dataclass
 
 import numpy as np
 import pandas as pd
 from numpy.typing import NDArray
-from scipy.signal import butter, savgol_filter, sosfilt, sosfilt_zi
+from scipy.signal import butter, savgol_filter, sosfilt_zi
 
 from elsa_hitl.device import FSM_PUSH_OFF, fsm_heel_strike_indices
 
@@ -79,35 +80,20 @@ class EventSettings:
 def _butterworth(order: int, cutoff: float, fs: float) -> tuple[FloatArray, FloatArray]:
     """Low-pass Butterworth sections, shape (n_sections, 6), and their step-response initial
     conditions `sosfilt_zi`, shape (n_sections, 2), designed once per (order, cutoff [Hz],
-    fs [Hz]). Shared by every caller: never modify them (zi is read-only; sos cannot be, as
-    scipy's sosfilt takes a writable buffer)."""
+    fs [Hz]). Shared by every caller, so both are read-only."""
     sos = np.asarray(butter(order, cutoff, btype="low", fs=fs, output="sos"), dtype=float)
     zi = np.asarray(sosfilt_zi(sos), dtype=float)
+    sos.setflags(write=False)
     zi.setflags(write=False)
     return sos, zi
 
 
-def _sosfiltfilt(sos: FloatArray, zi: FloatArray, x: FloatArray) -> FloatArray:
-    """`scipy.signal.sosfiltfilt(sos, x)` along the last axis of a finite x (..., n) with its
-    defaults (odd extension by 3 x the number of taps, the sections started in steady state):
-    the same operations in the same order, each row as alone, with the initial conditions
-    `zi` (n_sections, 2) given instead of recomputed on every call. n must exceed the padding.
-    """
-    ntaps = 2 * sos.shape[0] + 1
+def _edge(sos: FloatArray) -> int:
+    """`scipy.signal.sosfiltfilt`'s default padding of sections sos (n_sections, 6): three
+    times the taps, fewer for first-order sections."""
+    ntaps = 2 * int(sos.shape[0]) + 1
     ntaps -= min(int((sos[:, 2] == 0).sum()), int((sos[:, 5] == 0).sum()))
-    edge = 3 * ntaps
-    ext = np.concatenate(
-        (
-            2 * x[..., 0:1] - x[..., edge:0:-1],
-            x,
-            2 * x[..., -1:] - x[..., -2 : -(edge + 2) : -1],
-        ),
-        axis=-1,
-    )
-    zi_rows = zi.reshape((zi.shape[0],) + (1,) * (x.ndim - 1) + (2,))
-    y, _ = sosfilt(sos, ext, zi=zi_rows * ext[..., 0:1])
-    y, _ = sosfilt(sos, y[..., ::-1], zi=zi_rows * y[..., -1:])
-    return np.asarray(y[..., ::-1][..., edge:-edge], dtype=float)
+    return 3 * ntaps
 
 
 def _runs(mask: NDArray[np.bool_]) -> list[tuple[int, int]]:
@@ -129,20 +115,36 @@ def lowpass(x: FloatArray, fs: float, cutoff: float, order: int) -> FloatArray:
     return out
 
 
-def lowpass_rows(x: FloatArray, fs: float, cutoff: float, order: int) -> FloatArray:
+def lowpass_rows(
+    x: FloatArray, fs: float, cutoff: float | Sequence[float], order: int
+) -> FloatArray:
     """`lowpass` of each row of x (k, n), shape (k, n), bit-identical to filtering the rows
-    one by one; rows that share their empty samples are filtered together (one call per run).
-    """
-    sos, zi = _butterworth(order, cutoff, fs)
+    one by one; `cutoff` [Hz] is one for all rows or one per row. Rows that share their
+    empty samples are filtered together (one compiled call per run, each row with its own
+    filter, the rows' recursions side by side)."""
     out = np.full(x.shape, np.nan)
+    if x.shape[0] == 0:
+        return out
+    cutoffs = np.broadcast_to(np.asarray(cutoff, dtype=float), (x.shape[0],))
+    designs = [_butterworth(order, float(c), fs) for c in cutoffs]
+    sos = np.stack([d[0] for d in designs])
+    zi = np.stack([d[1] for d in designs])
+    edges = {_edge(d[0]) for d in designs}
+    if len(edges) != 1:  # one order: the same sections at every cut-off
+        raise ValueError(f"cut-offs {cutoffs.tolist()} Hz give filters of different lengths")
+    edge = edges.pop()
+    pad = 3 * (2 * sos.shape[1] + 1)  # runs this short or shorter stay as they are
     finite = np.isfinite(x)
-    pad = 3 * (2 * sos.shape[0] + 1)
     same = bool((finite == finite[:1]).all())
     groups = [np.arange(x.shape[0])] if same else [np.array([i]) for i in range(x.shape[0])]
+    from elsa_hitl.gait.zero_phase import filtfilt_rows
+
     for rows in groups:
         for start, stop in _runs(finite[rows[0]]):
             seg = x[rows, start:stop]
-            out[rows, start:stop] = _sosfiltfilt(sos, zi, seg) if seg.shape[1] > pad else seg
+            out[rows, start:stop] = (
+                filtfilt_rows(sos[rows], zi[rows], seg, edge) if seg.shape[1] > pad else seg
+            )
     return out
 
 

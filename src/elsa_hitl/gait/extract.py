@@ -24,7 +24,6 @@ reasons are checked in this order and the first that applies is recorded:
 from __future__ import annotations
 
 import math
-import warnings
 from dataclasses import dataclass, field
 
 import numpy as np
@@ -123,17 +122,16 @@ def _block_signals(table: pd.DataFrame, ev: EventSettings) -> _BlockSignals:
     angle_raw = table["ankle_angle_deg"].to_numpy(float)
     torque_raw = table["ankle_torque_nm"].to_numpy(float)
     has_vel = "ankle_velocity_dps" in table.columns and table["ankle_velocity_dps"].notna().any()
-    # (name, raw signal, cut-off): the channels low-passed at one cut-off are filtered together
+    # (name, raw signal, cut-off): every channel filtered in one call, each at its cut-off
     jobs = [("angle", angle_raw, ev.angle_cutoff_hz), ("torque", torque_raw, ev.torque_cutoff_hz)]
     if ev.f1_cutoff_hz != ev.angle_cutoff_hz:
         jobs.append(("angle_f1", angle_raw, ev.f1_cutoff_hz))
     if has_vel:
         jobs.append(("vel", table["ankle_velocity_dps"].to_numpy(float), ev.angle_cutoff_hz))
-    filtered: dict[str, FloatArray] = {}
-    for cutoff in dict.fromkeys(c for _, _, c in jobs):
-        names = [name for name, _, c in jobs if c == cutoff]
-        rows = np.stack([x for _, x, c in jobs if c == cutoff])
-        filtered.update(zip(names, lowpass_rows(rows, fs, cutoff, ev.filter_order), strict=True))
+    rows = lowpass_rows(
+        np.stack([x for _, x, _ in jobs]), fs, [c for _, _, c in jobs], ev.filter_order
+    )
+    filtered = dict(zip([name for name, _, _ in jobs], rows, strict=True))
     angle, torque = filtered["angle"], filtered["torque"]
     angle_f1 = filtered.get("angle_f1", angle)
     vel = filtered["vel"] if has_vel else velocity_from_angle(angle, fs)
@@ -273,6 +271,22 @@ def _block_cycles(table: pd.DataFrame, block: int, settings: ExtractSettings) ->
     )
 
 
+def _nanmedian_rows(x: FloatArray) -> FloatArray:
+    """``np.nanmedian(x, axis=1)`` of x (k, m) without its warning for an all-NaN row (NaN
+    there): each row's finite values sorted (NaN sorts last), the middle one, or the two
+    middle ones added and halved, as numpy takes the median of a small array (the sum of the
+    low and high middle, divided by 2)."""
+    ordered = np.sort(x, axis=1)
+    count = np.count_nonzero(~np.isnan(x), axis=1)
+    high = count // 2
+    low = np.where(count % 2 == 1, high, high - 1)
+    rows = np.arange(x.shape[0])
+    out = (
+        ordered[rows, np.maximum(low, 0)] + ordered[rows, np.minimum(high, x.shape[1] - 1)]
+    ) / 2.0
+    return np.asarray(np.where(count == 0, np.nan, out), dtype=float)
+
+
 def _screen(
     block: NDArray[np.int64],
     stride: FloatArray,
@@ -302,11 +316,9 @@ def _screen(
         if passing.size == 0 or passing.size < settings.min_cycles_for_outliers:
             continue
         x = features[:, passing]
-        with warnings.catch_warnings():
-            warnings.filterwarnings("ignore", "All-NaN slice encountered", RuntimeWarning)
-            centre = np.nanmedian(x, axis=1)
-            dev = np.abs(x - centre[:, None])
-            mad = 1.4826 * np.nanmedian(dev, axis=1)
+        centre = _nanmedian_rows(x)
+        dev = np.abs(x - centre[:, None])
+        mad = 1.4826 * _nanmedian_rows(dev)
         z = dev / np.where(mad == 0.0, np.nan, mad)[:, None]
         flagged = (z > settings.outlier_z).any(axis=0)
         out[passing[flagged]] = "outlier"

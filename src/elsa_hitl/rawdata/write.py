@@ -12,7 +12,6 @@ import pandas as pd
 import pyarrow as pa
 import pyarrow.csv as pacsv
 from numpy.typing import NDArray
-from scipy.signal import savgol_filter
 
 from elsa_hitl.rawdata.contract import (
     BLOCK_COLUMNS,
@@ -31,6 +30,8 @@ def derive_velocity(
 
     Samples within half a window of an empty sample are empty (no extrapolation over gaps).
     """
+    from scipy.signal import savgol_filter  # here: importing scipy.signal takes about 0.5 s
+
     dt = float(np.median(np.diff(t_s)))
     win = max(5, round(window_s / dt) | 1)
     filled = pd.Series(angle_deg).interpolate(limit_direction="both").to_numpy()

@@ -54,9 +54,10 @@ def swing(
     first n_cols[i] samples (n, default n_steps: all), the rest of its row is left as it is.
 
     The swing samples of every row (from its first sample at or past toe-off to its last
-    column) are laid out one row after another (`_swing_times`); NumPy takes the powers of
-    s and the release's exponential on them (its own exp and pow, as the vectorised form
-    this replaces), and `_swing_write` forms the samples and writes them into the rows."""
+    column) are formed and written by one compiled loop (`_swing_fill`): s, the release's
+    exponential (libm's exp) and, while the return moves (s < 1), the powers of s (s^2 as
+    s s, which is NumPy's square; s^3..s^5 by libm's pow); the held samples after it need
+    no powers."""
     n, n_steps = theta.shape
     if not all(a.flags.c_contiguous for a in (theta, omega, tau, fsm)):
         raise ValueError("swing writes into C-contiguous trajectories")
@@ -73,55 +74,21 @@ def swing(
     # are zero and the swing torque -(I a + b omega) is -0.0, which leaves the release as it is
     held = th_to + (big_v + c3 + c4 + c5)
     tau_to = tau[np.arange(n), np.clip(np.rint(t_stance / dt).astype(int) - 1, 0, n_steps - 1)]
-    total = int(counts.sum())
-    release_arg = np.empty(total)
-    s = np.empty(total)
-    _swing_times(
-        np.ascontiguousarray(t_grid, dtype=np.float64), t_stance, t_move, j_sw.astype(np.int64),
-        counts, ctl.torque_release_s, release_arg, s,
-    )  # fmt: skip
-    release = np.exp(release_arg)
-    s2, s3, s4, s5 = s**2, s**3, s**4, s**5
-    rows = np.vstack([th_to, held, big_v, c3, c4, c5, t_move, tau_to]).astype(np.float64)
-    _swing_write(
-        j_sw.astype(np.int64), counts, rows, s, s2, s3, s4, s5, release,
-        body.foot_inertia * RAD_PER_DEG, body.swing_damping, theta, omega, tau, fsm,
+    rows = np.vstack([th_to, held, big_v, c3, c4, c5, t_move, tau_to, t_stance])
+    _swing_fill(
+        np.ascontiguousarray(t_grid, dtype=np.float64), j_sw.astype(np.int64), counts,
+        rows.astype(np.float64), ctl.torque_release_s, body.foot_inertia * RAD_PER_DEG,
+        body.swing_damping, theta, omega, tau, fsm,
     )  # fmt: skip
 
 
 @numba.njit(cache=True, nogil=True)
-def _swing_times(
+def _swing_fill(
     t_grid: Any,
-    t_stance: Any,
-    t_move: Any,
-    j_sw: Any,
-    counts: Any,
-    t_release: float,
-    release_arg: Any,
-    s: Any,
-) -> None:
-    """For the swing samples of every row, one row after another: the release exponent
-    ``-(t_j - t_to) / t_release`` and ``s = (t_j - t_to) / t_move``, into (total,) buffers."""
-    k = 0
-    for i in range(counts.shape[0]):
-        for c in range(counts[i]):
-            since = t_grid[j_sw[i] + c] - t_stance[i]
-            release_arg[k] = -since / t_release
-            s[k] = since / t_move[i]
-            k += 1
-
-
-@numba.njit(cache=True, nogil=True)
-def _swing_write(
     j_sw: Any,
     counts: Any,
     rows: Any,
-    s: Any,
-    s2: Any,
-    s3: Any,
-    s4: Any,
-    s5: Any,
-    release: Any,
+    t_release: float,
     inertia: float,
     damping: float,
     theta: Any,
@@ -129,13 +96,13 @@ def _swing_write(
     tau: Any,
     fsm: Any,
 ) -> None:
-    """The swing samples of `swing` from the buffers of `_swing_times` (and their powers and
-    exponential), written into the rows; rows (8, n): th_to, the held end angle, V, c3, c4,
-    c5, t_move and the toe-off torque. While s < 1 (the return moving; s rises along a row):
-    ``theta = theta_to + (V s + c3 s^3 + c4 s^4 + c5 s^5)``, ``omega = (V + 3 c3 s^2 +
-    4 c4 s^3 + 5 c5 s^4) / t_move``, ``a = (6 c3 s + 12 c4 s^2 + 20 c5 s^3) / t_move^2`` and
-    ``tau = tau_to e + -(I a + b omega)``; after it the held angle, zero velocity, ``tau_to e``."""
-    k = 0
+    """The swing samples of `swing`, written into the rows; rows (9, n): th_to, the held end
+    angle, V, c3, c4, c5, t_move, the toe-off torque and t_stance. With ``since = t_j -
+    t_stance``, ``s = since / t_move`` and ``e = exp(-since / t_release)``: while s < 1 (the
+    return moving; s rises along a row) ``theta = theta_to + (V s + c3 s^3 + c4 s^4 + c5
+    s^5)``, ``omega = (V + 3 c3 s^2 + 4 c4 s^3 + 5 c5 s^4) / t_move``, ``a = (6 c3 s + 12 c4
+    s^2 + 20 c5 s^3) / t_move^2`` and ``tau = tau_to e + -(I a + b omega)``; after it the held
+    angle, zero velocity and ``tau_to e``."""
     for i in range(counts.shape[0]):
         th_to, held, v, c3, c4, c5 = (
             rows[0, i],
@@ -145,15 +112,18 @@ def _swing_write(
             rows[4, i],
             rows[5, i],
         )
-        tm, tau_to = rows[6, i], rows[7, i]
+        tm, tau_to, t_st = rows[6, i], rows[7, i], rows[8, i]
         for c in range(counts[i]):
             j = j_sw[i] + c
-            q = s[k]
-            torque = tau_to * release[k]
+            since = t_grid[j] - t_st
+            q = since / tm
+            torque = tau_to * np.exp(-since / t_release)
             if q < 1.0:
-                theta[i, j] = th_to + (v * q + c3 * s3[k] + c4 * s4[k] + c5 * s5[k])
-                vel = (v + 3 * c3 * s2[k] + 4 * c4 * s3[k] + 5 * c5 * s4[k]) / tm
-                acc = (6 * c3 * q + 12 * c4 * s2[k] + 20 * c5 * s3[k]) / (tm * tm)
+                q2 = q * q
+                q3, q4, q5 = q**3.0, q**4.0, q**5.0
+                theta[i, j] = th_to + (v * q + c3 * q3 + c4 * q4 + c5 * q5)
+                vel = (v + 3 * c3 * q2 + 4 * c4 * q3 + 5 * c5 * q4) / tm
+                acc = (6 * c3 * q + 12 * c4 * q2 + 20 * c5 * q3) / (tm * tm)
                 omega[i, j] = vel
                 tau[i, j] = torque + -(inertia * acc + damping * vel)
             else:
@@ -161,7 +131,6 @@ def _swing_write(
                 omega[i, j] = 0.0
                 tau[i, j] = torque
             fsm[i, j] = FSM_SWING
-            k += 1
 
 
 @numba.njit(cache=True, nogil=True)

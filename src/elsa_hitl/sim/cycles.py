@@ -13,6 +13,7 @@ from __future__ import annotations
 import dataclasses
 from typing import Any
 
+import numba
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
@@ -74,18 +75,18 @@ def _cycle_inputs(
 def _cycle_truth(
     traj: CycleTrajectories, inputs: CycleInputs, mass: float
 ) -> dict[str, FloatArray]:
-    """Felt / true per-cycle quantities from the noise-free trajectories."""
+    """Felt / true per-cycle quantities from the noise-free trajectories. Push-off window
+    ``t_trigger <= t < t_po_end`` (t = j dt), power ``P = -tau omega pi / 180`` [W]: net and
+    generated (P > 0) energy are its window sums times dt, the peaks the window's largest
+    torque and plantarflexion velocity (`_window_sums`, compiled)."""
     dt = traj.dt
-    n, n_steps = traj.theta.shape
-    t = np.arange(n_steps) * dt
+    n = traj.theta.shape[0]
     j_mpa = np.rint(np.nan_to_num(traj.t_mpa) / dt).astype(int)
     drop = traj.theta[np.arange(n), j_mpa] - traj.theta[:, 0]
-    win = (t[None, :] >= traj.t_trigger[:, None]) & (t[None, :] < traj.t_po_end[:, None])
-    power = -traj.tau * traj.omega * np.pi / 180.0
-    energy = np.where(win, power, 0.0).sum(axis=1) * dt
-    generated = np.where(win, np.maximum(power, 0.0), 0.0).sum(axis=1) * dt
-    peak_tau = np.where(win, traj.tau, -np.inf).max(axis=1)
-    peak_vel = np.where(win, -traj.omega, -np.inf).max(axis=1)
+    sums = np.empty((4, n))
+    _window_sums(traj.tau, traj.omega, traj.t_trigger, traj.t_po_end, dt, sums)
+    energy, generated = sums[0] * dt, sums[1] * dt
+    peak_tau, peak_vel = sums[2], sums[3]
     bad = np.isnan(traj.t_trigger)
     return {
         "drop_deg": np.where(bad, np.nan, drop),
@@ -98,6 +99,112 @@ def _cycle_truth(
         "energy_j_per_kg": np.where(bad, np.nan, generated / mass),
         "onset_pct": 100.0 * traj.t_trigger / inputs.stride_s,
     }
+
+
+@numba.njit(cache=True, nogil=True)
+def _block_sum(a: Any, lo: int, n: int) -> float:  # pragma: no cover
+    """NumPy's pairwise sum of a run of at most 128 terms a[lo:lo + n]: under 8 terms one
+    by one from -0.0, else 8 interleaved accumulators combined as ((r0 + r1) + (r2 + r3)) +
+    ((r4 + r5) + (r6 + r7)), then the remainder one by one."""
+    if n < 8:
+        res = -0.0
+        for i in range(lo, lo + n):
+            res += a[i]
+        return res
+    r0, r1, r2, r3 = a[lo], a[lo + 1], a[lo + 2], a[lo + 3]
+    r4, r5, r6, r7 = a[lo + 4], a[lo + 5], a[lo + 6], a[lo + 7]
+    i = 8
+    full = n - n % 8
+    while i < full:
+        r0 += a[lo + i]
+        r1 += a[lo + i + 1]
+        r2 += a[lo + i + 2]
+        r3 += a[lo + i + 3]
+        r4 += a[lo + i + 4]
+        r5 += a[lo + i + 5]
+        r6 += a[lo + i + 6]
+        r7 += a[lo + i + 7]
+        i += 8
+    res = ((r0 + r1) + (r2 + r3)) + ((r4 + r5) + (r6 + r7))
+    while i < n:
+        res += a[lo + i]
+        i += 1
+    return float(res)
+
+
+@numba.njit(cache=True, nogil=True)
+def _pairwise_sum(a: Any, n: int) -> float:  # pragma: no cover
+    """Sum of a[:n] in NumPy's pairwise order (numpy/_core/src/umath/loops_utils.h.src,
+    PW_BLOCKSIZE 128): a run of more than 128 terms is split at half its length rounded
+    down to a multiple of 8 and the halves' sums added, left + right; runs of at most 128
+    are `_block_sum`. The recursion is walked with an explicit stack (numba's cache cannot
+    hold a recursive function)."""
+    if n <= 128:
+        return _block_sum(a, 0, n)
+    lo_at = np.empty(64, dtype=np.int64)
+    n_at = np.empty(64, dtype=np.int64)
+    stage = np.zeros(64, dtype=np.int64)
+    values = np.empty(64)
+    top, v_top = 0, 0
+    lo_at[0], n_at[0] = 0, n
+    while top >= 0:
+        lo, m = lo_at[top], n_at[top]
+        if m <= 128:
+            values[v_top] = _block_sum(a, lo, m)
+            v_top += 1
+            top -= 1
+            continue
+        half = m // 2
+        half -= half % 8
+        if stage[top] == 0:  # the left half first
+            stage[top] = 1
+            top += 1
+            lo_at[top], n_at[top], stage[top] = lo, half, 0
+        elif stage[top] == 1:  # then the right half
+            stage[top] = 2
+            top += 1
+            lo_at[top], n_at[top], stage[top] = lo + half, m - half, 0
+        else:  # both done: left + right
+            values[v_top - 2] = values[v_top - 2] + values[v_top - 1]
+            v_top -= 1
+            top -= 1
+    return float(values[0])
+
+
+@numba.njit(cache=True, nogil=True)
+def _window_sums(
+    tau: Any, omega: Any, t_trig: Any, t_end: Any, dt: float, out: Any
+) -> None:  # pragma: no cover
+    """Per row of tau, omega (n, n_steps): out[0] the sum of P over the push-off window,
+    out[1] of max(P, 0), out[2] the largest torque and out[3] the largest -omega in it
+    (-inf for an empty window). The sums are NumPy's ``np.where(win, x, 0.0).sum(axis=1)``
+    to the last bit: every step of the row enters (0.0 outside the window), added in
+    NumPy's pairwise order onto its identity 0.0."""
+    n, n_steps = tau.shape
+    p_row = np.empty(n_steps)
+    g_row = np.empty(n_steps)
+    scale = np.pi
+    for i in range(n):
+        lo, hi = t_trig[i], t_end[i]
+        peak_tau = -np.inf
+        peak_vel = -np.inf
+        for j in range(n_steps):
+            t = j * dt
+            if t >= lo and t < hi:
+                p = -tau[i, j] * omega[i, j] * scale / 180.0
+                p_row[j] = p
+                g_row[j] = p if (p > 0.0 or np.isnan(p)) else 0.0
+                if tau[i, j] > peak_tau:
+                    peak_tau = tau[i, j]
+                if -omega[i, j] > peak_vel:
+                    peak_vel = -omega[i, j]
+            else:
+                p_row[j] = 0.0
+                g_row[j] = 0.0
+        out[0, i] = 0.0 + _pairwise_sum(p_row, n_steps)
+        out[1, i] = 0.0 + _pairwise_sum(g_row, n_steps)
+        out[2, i] = peak_tau
+        out[3, i] = peak_vel
 
 
 _INPUT_FIELDS = tuple(f.name for f in dataclasses.fields(CycleInputs))

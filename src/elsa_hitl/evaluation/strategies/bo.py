@@ -11,17 +11,17 @@ stride-to-stride variability), hyperparameters refitted by maximum likelihood at
 Expected Improvement maximised over `candidates` uniform random points (bayes_opt's L-BFGS-B
 polish is switched off: at 3-D and 50 points it costs 5x the time for no measurable gain);
 `initial` uniform random blocks first. The recommendation is the observed setting with the
-highest posterior mean (not the best noisy measurement).
+highest posterior mean (not the best noisy measurement). bayes_opt and scikit-learn are
+imported when a GP-BO run starts (about 0.2 s that every other strategy's stage would pay).
 """
 
 from __future__ import annotations
 
+import functools
 from dataclasses import dataclass
 from typing import Any
 
 import numpy as np
-from bayes_opt import BayesianOptimization, acquisition
-from sklearn.gaussian_process.kernels import Matern, WhiteKernel
 
 from elsa_hitl.device import TABLE_5_2, ParameterBounds
 from elsa_hitl.evaluation.strategies.base import FloatArray, MeasuredBlock, from_unit, mid_box
@@ -41,32 +41,38 @@ class GPBOSettings:
     """Uniform random candidates over which the acquisition is maximised per block."""
 
 
-class _RandomCandidateEI(acquisition.ExpectedImprovement):
-    """Expected Improvement maximised over random candidates only (no L-BFGS-B polish)."""
+@functools.cache
+def _random_candidate_ei() -> type:
+    """bayes_opt's Expected Improvement maximised over random candidates only (no L-BFGS-B
+    polish); the class is made on first use, with bayes_opt's import."""
+    from bayes_opt import acquisition
 
-    def __init__(self, xi: float, candidates: int) -> None:
-        super().__init__(xi=xi)  # bayes_opt hands the optimiser's random_state to suggest()
-        self._candidates = candidates
+    class RandomCandidateEI(acquisition.ExpectedImprovement):
+        def __init__(self, xi: float, candidates: int) -> None:
+            super().__init__(xi=xi)  # bayes_opt hands the optimiser's random_state to suggest()
+            self._candidates = candidates
 
-    def suggest(
-        self,
-        gp: Any,
-        target_space: Any,
-        n_random: int = 10_000,
-        n_smart: int = 10,
-        fit_gp: bool = True,
-        random_state: Any = None,
-    ) -> Any:
-        fitted = getattr(gp, "X_train_", None)
-        current = fitted is not None and len(fitted) == len(target_space)
-        return super().suggest(
-            gp,
-            target_space,
-            n_random=self._candidates,
-            n_smart=0,
-            fit_gp=fit_gp and not current,  # recommend() already fitted it on these blocks
-            random_state=random_state,
-        )
+        def suggest(
+            self,
+            gp: Any,
+            target_space: Any,
+            n_random: int = 10_000,
+            n_smart: int = 10,
+            fit_gp: bool = True,
+            random_state: Any = None,
+        ) -> Any:
+            fitted = getattr(gp, "X_train_", None)
+            current = fitted is not None and len(fitted) == len(target_space)
+            return super().suggest(
+                gp,
+                target_space,
+                n_random=self._candidates,
+                n_smart=0,
+                fit_gp=fit_gp and not current,  # recommend() already fitted it on these blocks
+                random_state=random_state,
+            )
+
+    return RandomCandidateEI
 
 
 class GPBO:
@@ -82,11 +88,14 @@ class GPBO:
         settings: GPBOSettings = GPBOSettings(),
         bounds: ParameterBounds = TABLE_5_2,
     ) -> None:
+        from bayes_opt import BayesianOptimization
+        from sklearn.gaussian_process.kernels import Matern, WhiteKernel
+
         seed = int(rng.integers(0, 2**31 - 1))
         self._opt = BayesianOptimization(
             f=None,
             pbounds={k: (0.0, 1.0) for k in _KEYS},
-            acquisition_function=_RandomCandidateEI(settings.xi, settings.candidates),
+            acquisition_function=_random_candidate_ei()(settings.xi, settings.candidates),
             random_state=seed,
             verbose=0,
             allow_duplicate_points=True,

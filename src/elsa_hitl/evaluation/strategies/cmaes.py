@@ -1,13 +1,13 @@
 """CMA-ES on the measured per-block reward (pycma ask/tell), as in Zhang et al. 2017 (Science):
 one generation of `popsize` blocks is walked, then told; the recommendation is the
 distribution mean. Search runs in the unit cube [0, 1]^3 (pycma's box bounds), started at the
-mid-box setting with step size `sigma0`."""
+mid-box setting with step size `sigma0`. pycma is imported when a CMA-ES run starts (it takes
+about 0.5 s, which every other strategy's stage would pay)."""
 
 from __future__ import annotations
 
 from dataclasses import dataclass
 
-import cma
 import numpy as np
 
 from elsa_hitl.device import TABLE_5_2, ParameterBounds
@@ -37,6 +37,8 @@ class CMAES:
         settings: CMAESSettings = CMAESSettings(),
         bounds: ParameterBounds = TABLE_5_2,
     ) -> None:
+        import cma
+
         def randn(*shape: int) -> FloatArray:  # pycma's default draws from numpy's global RNG
             return np.asarray(rng.standard_normal(shape), dtype=float)
 

@@ -2,6 +2,9 @@
 
 from __future__ import annotations
 
+import subprocess
+import sys
+
 import numpy as np
 import pytest
 from scipy.signal import butter, sosfilt_zi, sosfiltfilt
@@ -49,3 +52,37 @@ def test_shortest_signal_and_too_short() -> None:
     )
     with pytest.raises(ValueError, match="n > 15"):
         filtfilt_rows(sos, sosfilt_zi(sos), x[:, :edge], edge)
+
+
+@pytest.mark.parametrize("compiled", [True, False])
+def test_both_backends_of_lowpass_equal_scipy(
+    monkeypatch: pytest.MonkeyPatch, compiled: bool
+) -> None:
+    from elsa_hitl.gait import events
+
+    monkeypatch.setattr(events, "_compiled_filter", lambda: compiled)
+    rng = np.random.default_rng(7)
+    x = np.cumsum(rng.normal(size=(4, 3000)), axis=1)
+    x[:, 1200:1210] = np.nan  # two runs, filtered separately
+    cutoffs = [12.0, 20.0, 20.0, 5.0]
+    for order in (3, 4):
+        out = events.lowpass_rows(x, 500.0, cutoffs, order)
+        for k, cut in enumerate(cutoffs):
+            sos = butter(order, cut, btype="low", fs=500.0, output="sos")
+            for a, b in ((0, 1200), (1210, 3000)):
+                np.testing.assert_array_equal(out[k, a:b], sosfiltfilt(sos, x[k, a:b]))
+            assert np.isnan(out[k, 1200:1210]).all()
+
+
+def test_extraction_alone_does_not_load_numba() -> None:
+    """A command that reads and extracts one block (the clinic's) filters with scipy and
+    never imports numba: its start-up stays without numba's ~0.4 s."""
+    code = (
+        "import sys, numpy as np\n"
+        "from elsa_hitl.gait.events import lowpass_rows\n"
+        "x = np.cumsum(np.random.default_rng(0).normal(size=(2, 2000)), axis=1)\n"
+        "lowpass_rows(x, 500.0, [12.0, 20.0], 4)\n"
+        "print('numba' in sys.modules)\n"
+    )
+    out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, check=True)
+    assert out.stdout.strip() == "False"

@@ -22,21 +22,23 @@ response (the deepest angle between heel strike and the earlier of push-off and 
 Table 5.1; searched on the angle filtered at `f1_cutoff_hz`), t_PO,start the entry into the
 push-off state (the signal fallback is the onset of positive power), t_PO,end the time ankle
 power falls back to zero or below after its push-off peak. Signals are filtered with
-zero-phase Butterworth low-pass filters (designed with scipy.signal, run as its `sosfiltfilt`
-in a compiled loop, `zero_phase`) over each run of valid samples; empty samples stay empty.
+zero-phase Butterworth low-pass filters (designed with scipy.signal, run as its `sosfiltfilt`,
+in a compiled loop where numba is loaded: `zero_phase`) over each run of valid samples; empty
+samples stay empty.
 """
 
 from __future__ import annotations
 
 import bisect
 import functools
+import sys
 from collections.abc import Sequence
 from dataclasses import dataclass
 
 import numpy as np
 import pandas as pd
 from numpy.typing import NDArray
-from scipy.signal import butter, savgol_filter, sosfilt_zi
+from scipy.signal import butter, savgol_filter, sosfilt, sosfilt_zi
 
 from elsa_hitl.device import FSM_PUSH_OFF, fsm_heel_strike_indices
 
@@ -120,8 +122,8 @@ def lowpass_rows(
 ) -> FloatArray:
     """`lowpass` of each row of x (k, n), shape (k, n), bit-identical to filtering the rows
     one by one; `cutoff` [Hz] is one for all rows or one per row. Rows that share their
-    empty samples are filtered together (one compiled call per run, each row with its own
-    filter, the rows' recursions side by side)."""
+    empty samples are filtered together (one call per run, each row with its own filter;
+    compiled, the rows' recursions side by side: `_zero_phase`)."""
     out = np.full(x.shape, np.nan)
     if x.shape[0] == 0:
         return out
@@ -137,14 +139,41 @@ def lowpass_rows(
     finite = np.isfinite(x)
     same = bool((finite == finite[:1]).all())
     groups = [np.arange(x.shape[0])] if same else [np.array([i]) for i in range(x.shape[0])]
-    from elsa_hitl.gait.zero_phase import filtfilt_rows
-
     for rows in groups:
         for start, stop in _runs(finite[rows[0]]):
             seg = x[rows, start:stop]
             out[rows, start:stop] = (
-                filtfilt_rows(sos[rows], zi[rows], seg, edge) if seg.shape[1] > pad else seg
+                _zero_phase(sos[rows], zi[rows], seg, edge) if seg.shape[1] > pad else seg
             )
+    return out
+
+
+def _compiled_filter() -> bool:
+    """Whether `_zero_phase` runs the compiled loop: when numba is loaded in this process
+    already (the simulator loads it, so the closed-loop study's workers filter compiled)."""
+    return "numba" in sys.modules
+
+
+def _zero_phase(sos: FloatArray, zi: FloatArray, seg: FloatArray, edge: int) -> FloatArray:
+    """`scipy.signal.sosfiltfilt` of each finite row of seg (k, n) with its own sections
+    sos (k, n_sections, 6), their initial conditions zi (k, n_sections, 2) and the padding
+    `edge`: the compiled loop (`zero_phase.filtfilt_rows`) where numba is loaded, else
+    scipy's own `sosfilt` in the order of scipy's `sosfiltfilt`. Both give the same numbers to
+    the last bit (tests/gait/test_zero_phase.py); a command that reads one block (the
+    clinic's) does not pay numba's start-up, about 0.4 s for its import and first compiled
+    kernel, for 3 ms of filtering."""
+    if _compiled_filter():
+        from elsa_hitl.gait.zero_phase import filtfilt_rows
+
+        return filtfilt_rows(sos, zi, seg, edge)
+    out = np.empty(seg.shape)
+    for i in range(seg.shape[0]):
+        x = seg[i]
+        ext = np.concatenate((2 * x[0:1] - x[edge:0:-1], x, 2 * x[-1:] - x[-2 : -(edge + 2) : -1]))
+        sections = np.array(sos[i])  # scipy's sosfilt takes a writable buffer
+        y, _ = sosfilt(sections, ext, zi=zi[i] * ext[0])
+        y, _ = sosfilt(sections, y[::-1], zi=zi[i] * y[-1])
+        out[i] = y[::-1][edge:-edge]
     return out
 
 

@@ -12,10 +12,12 @@ samples. Each second-order section is the direct form II transposed of scipy's `
 
 with ``sos[s] = (b0, b1, b2, 1, a1, a2)``. `filtfilt_rows` does exactly these operations in
 this order on each row (no fast-math, so no fused multiply-add and no reassociation): the
-output equals scipy's to the last bit (tests/gait/test_zero_phase.py). Kept out of
-`events` so that importing the analysis does not import numba; the first filtering call
-does (the compiled code is cached in __pycache__). Four channels of a 33k-sample block:
-about 0.7 ms against scipy's 3.4 ms here (rows side by side, states in registers).
+output equals scipy's to the last bit (tests/gait/test_zero_phase.py). `events` uses it
+where numba is loaded already (the simulator loads it: the closed-loop study's workers) and
+scipy's `sosfilt` elsewhere, so that a command reading one block (the clinic's) does not pay
+numba's start-up (about 0.4 s) for a few milliseconds of filtering; the compiled code is
+cached in __pycache__. Four channels of a 33k-sample block: about 0.7 ms against scipy's
+3.4 ms here (rows side by side, states in registers).
 """
 
 from __future__ import annotations

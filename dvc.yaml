@@ -1,4 +1,29 @@
 stages:
+  code:
+    cmd: python -m elsa_hitl.codedeps data/code
+    deps:
+    - src/elsa_hitl
+    - notebooks
+    outs:
+    - data/code/01_acquire.md5
+    - data/code/02_extract_features.md5
+    - data/code/03_build_references.md5
+    - data/code/04_build_transitions.md5
+    - data/code/05_train.md5
+    - data/code/06_validate.md5
+    - data/code/07_ablation.md5
+    - data/code/08_retain.md5
+    - data/code/09_report.md5
+    - data/code/10_cohort.md5
+    - data/code/11_closed_loop.md5
+    - data/code/12_dataset_size.md5
+    - data/code/13_compare.md5
+    - data/code/14_diagnosis.md5
+    - data/code/15_default_opi.md5
+    - data/code/16_deployment.md5
+    - data/code/17_clinic.md5
+    - data/code/18_participant.md5
+    - data/code/19_calibration.md5
   acquire:
     cmd: mkdir -p book/executed && papermill --log-level WARNING notebooks/01_acquire.ipynb book/executed/01_acquire.ipynb
       -p source '${acquire.source}' -p participant_id '${acquire.participant_id}' -p seed ${acquire.seed}
@@ -8,34 +33,7 @@ stages:
       -p max_nan_run_s ${acquire.max_nan_run_s} && python -m elsa_hitl.nbclean book/executed/01_acquire.ipynb
     deps:
     - notebooks/01_acquire.ipynb
-    - src/elsa_hitl/device.py
-    - src/elsa_hitl/figures/acquire.py
-    - src/elsa_hitl/figures/style.py
-    - src/elsa_hitl/healthy.py
-    - src/elsa_hitl/nbclean.py
-    - src/elsa_hitl/paths.py
-    - src/elsa_hitl/rawdata/__init__.py
-    - src/elsa_hitl/rawdata/contract.py
-    - src/elsa_hitl/rawdata/csvfiles.py
-    - src/elsa_hitl/rawdata/read.py
-    - src/elsa_hitl/rawdata/validate.py
-    - src/elsa_hitl/rawdata/write.py
-    - src/elsa_hitl/resources/ankle_torque_quesada2016_falisse.csv
-    - src/elsa_hitl/resources/healthy_ankle_moreira2021_P1_1kmh.csv
-    - src/elsa_hitl/sim/ankle_model.py
-    - src/elsa_hitl/sim/ankle_phases.py
-    - src/elsa_hitl/sim/ankle_stance.py
-    - src/elsa_hitl/sim/block.py
-    - src/elsa_hitl/sim/checks.py
-    - src/elsa_hitl/sim/config.py
-    - src/elsa_hitl/sim/cycles.py
-    - src/elsa_hitl/sim/participant.py
-    - src/elsa_hitl/sim/protocol.py
-    - src/elsa_hitl/sim/ratings.py
-    - src/elsa_hitl/sim/recording.py
-    - src/elsa_hitl/sim/stance_kernel.py
-    - src/elsa_hitl/stages/acquire.py
-    - src/elsa_hitl/stages/common.py
+    - data/code/01_acquire.md5
     params:
     - acquire
     outs:
@@ -54,28 +52,7 @@ stages:
     deps:
     - notebooks/02_extract_features.ipynb
     - data/raw
-    - src/elsa_hitl/device.py
-    - src/elsa_hitl/figures/features.py
-    - src/elsa_hitl/figures/style.py
-    - src/elsa_hitl/gait/events.py
-    - src/elsa_hitl/gait/extract.py
-    - src/elsa_hitl/gait/features.py
-    - src/elsa_hitl/gait/references.py
-    - src/elsa_hitl/gait/zero_phase.py
-    - src/elsa_hitl/healthy.py
-    - src/elsa_hitl/nbclean.py
-    - src/elsa_hitl/paths.py
-    - src/elsa_hitl/rawdata/__init__.py
-    - src/elsa_hitl/rawdata/contract.py
-    - src/elsa_hitl/rawdata/csvfiles.py
-    - src/elsa_hitl/rawdata/read.py
-    - src/elsa_hitl/rawdata/validate.py
-    - src/elsa_hitl/rawdata/write.py
-    - src/elsa_hitl/resources/ankle_torque_quesada2016_falisse.csv
-    - src/elsa_hitl/resources/healthy_ankle_moreira2021_P1_1kmh.csv
-    - src/elsa_hitl/resources/references_moreira2021_P1.csv
-    - src/elsa_hitl/stages/common.py
-    - src/elsa_hitl/stages/extract_features.py
+    - data/code/02_extract_features.md5
     params:
     - extract_features
     outs:
@@ -90,28 +67,7 @@ stages:
     - notebooks/03_build_references.ipynb
     - data/raw
     - data/features
-    - src/elsa_hitl/device.py
-    - src/elsa_hitl/figures/features.py
-    - src/elsa_hitl/figures/style.py
-    - src/elsa_hitl/gait/events.py
-    - src/elsa_hitl/gait/extract.py
-    - src/elsa_hitl/gait/features.py
-    - src/elsa_hitl/gait/references.py
-    - src/elsa_hitl/gait/zero_phase.py
-    - src/elsa_hitl/healthy.py
-    - src/elsa_hitl/nbclean.py
-    - src/elsa_hitl/paths.py
-    - src/elsa_hitl/rawdata/__init__.py
-    - src/elsa_hitl/rawdata/contract.py
-    - src/elsa_hitl/rawdata/csvfiles.py
-    - src/elsa_hitl/rawdata/read.py
-    - src/elsa_hitl/rawdata/validate.py
-    - src/elsa_hitl/rawdata/write.py
-    - src/elsa_hitl/resources/ankle_torque_quesada2016_falisse.csv
-    - src/elsa_hitl/resources/healthy_ankle_moreira2021_P1_1kmh.csv
-    - src/elsa_hitl/resources/references_moreira2021_P1.csv
-    - src/elsa_hitl/stages/build_references.py
-    - src/elsa_hitl/stages/common.py
+    - data/code/03_build_references.md5
     params:
     - build_references
     outs:
@@ -125,25 +81,7 @@ stages:
     - notebooks/04_build_transitions.ipynb
     - data/features
     - data/references
-    - src/elsa_hitl/device.py
-    - src/elsa_hitl/figures/opi.py
-    - src/elsa_hitl/figures/style.py
-    - src/elsa_hitl/gait/features.py
-    - src/elsa_hitl/learn/config.py
-    - src/elsa_hitl/learn/opi/__init__.py
-    - src/elsa_hitl/learn/opi/costs.py
-    - src/elsa_hitl/learn/opi/evaluation.py
-    - src/elsa_hitl/learn/opi/improvement.py
-    - src/elsa_hitl/learn/opi/loop.py
-    - src/elsa_hitl/learn/opi/model.py
-    - src/elsa_hitl/learn/opi/quadratic.py
-    - src/elsa_hitl/learn/opi/scaling.py
-    - src/elsa_hitl/learn/reward.py
-    - src/elsa_hitl/learn/transitions.py
-    - src/elsa_hitl/nbclean.py
-    - src/elsa_hitl/paths.py
-    - src/elsa_hitl/stages/build_transitions.py
-    - src/elsa_hitl/stages/common.py
+    - data/code/04_build_transitions.md5
     params:
     - build_transitions
     outs:
@@ -161,25 +99,7 @@ stages:
     deps:
     - notebooks/05_train.ipynb
     - data/transitions
-    - src/elsa_hitl/device.py
-    - src/elsa_hitl/figures/opi.py
-    - src/elsa_hitl/figures/style.py
-    - src/elsa_hitl/gait/features.py
-    - src/elsa_hitl/learn/config.py
-    - src/elsa_hitl/learn/opi/__init__.py
-    - src/elsa_hitl/learn/opi/costs.py
-    - src/elsa_hitl/learn/opi/evaluation.py
-    - src/elsa_hitl/learn/opi/improvement.py
-    - src/elsa_hitl/learn/opi/loop.py
-    - src/elsa_hitl/learn/opi/model.py
-    - src/elsa_hitl/learn/opi/quadratic.py
-    - src/elsa_hitl/learn/opi/scaling.py
-    - src/elsa_hitl/learn/reward.py
-    - src/elsa_hitl/learn/transitions.py
-    - src/elsa_hitl/nbclean.py
-    - src/elsa_hitl/paths.py
-    - src/elsa_hitl/stages/common.py
-    - src/elsa_hitl/stages/train.py
+    - data/code/05_train.md5
     params:
     - train
     - report.band_from_iteration
@@ -202,59 +122,7 @@ stages:
     - data/models/baseline
     - data/validation
     - data/closed_loop/cohort
-    - src/elsa_hitl/device.py
-    - src/elsa_hitl/evaluation/one_step.py
-    - src/elsa_hitl/figures/diagnosis.py
-    - src/elsa_hitl/figures/opi.py
-    - src/elsa_hitl/figures/style.py
-    - src/elsa_hitl/gait/features.py
-    - src/elsa_hitl/healthy.py
-    - src/elsa_hitl/learn/config.py
-    - src/elsa_hitl/learn/opi/__init__.py
-    - src/elsa_hitl/learn/opi/costs.py
-    - src/elsa_hitl/learn/opi/evaluation.py
-    - src/elsa_hitl/learn/opi/improvement.py
-    - src/elsa_hitl/learn/opi/loop.py
-    - src/elsa_hitl/learn/opi/model.py
-    - src/elsa_hitl/learn/opi/quadratic.py
-    - src/elsa_hitl/learn/opi/scaling.py
-    - src/elsa_hitl/learn/reward.py
-    - src/elsa_hitl/learn/transitions.py
-    - src/elsa_hitl/learn/validate/__init__.py
-    - src/elsa_hitl/learn/validate/actions.py
-    - src/elsa_hitl/learn/validate/bellman.py
-    - src/elsa_hitl/learn/validate/crossval.py
-    - src/elsa_hitl/learn/validate/failure.py
-    - src/elsa_hitl/learn/validate/improvement.py
-    - src/elsa_hitl/learn/validate/sensitivity.py
-    - src/elsa_hitl/learn/validate/settings.py
-    - src/elsa_hitl/nbclean.py
-    - src/elsa_hitl/paths.py
-    - src/elsa_hitl/rawdata/__init__.py
-    - src/elsa_hitl/rawdata/contract.py
-    - src/elsa_hitl/rawdata/csvfiles.py
-    - src/elsa_hitl/rawdata/read.py
-    - src/elsa_hitl/rawdata/validate.py
-    - src/elsa_hitl/rawdata/write.py
-    - src/elsa_hitl/resources/ankle_torque_quesada2016_falisse.csv
-    - src/elsa_hitl/resources/healthy_ankle_moreira2021_P1_1kmh.csv
-    - src/elsa_hitl/resources/references_moreira2021_P1.csv
-    - src/elsa_hitl/sim/ankle_model.py
-    - src/elsa_hitl/sim/ankle_phases.py
-    - src/elsa_hitl/sim/ankle_stance.py
-    - src/elsa_hitl/sim/block.py
-    - src/elsa_hitl/sim/cohort.py
-    - src/elsa_hitl/sim/config.py
-    - src/elsa_hitl/sim/cycles.py
-    - src/elsa_hitl/sim/participant.py
-    - src/elsa_hitl/sim/protocol.py
-    - src/elsa_hitl/sim/ratings.py
-    - src/elsa_hitl/sim/recording.py
-    - src/elsa_hitl/sim/stance_kernel.py
-    - src/elsa_hitl/sim/truth.py
-    - src/elsa_hitl/stages/common.py
-    - src/elsa_hitl/stages/default_opi.py
-    - src/elsa_hitl/stages/validate.py
+    - data/code/15_default_opi.md5
     params:
     - default_opi
     outs:
@@ -280,34 +148,7 @@ stages:
     - notebooks/06_validate.ipynb
     - data/models/baseline
     - data/transitions
-    - src/elsa_hitl/campaign/thesis_numbers.py
-    - src/elsa_hitl/device.py
-    - src/elsa_hitl/figures/opi.py
-    - src/elsa_hitl/figures/style.py
-    - src/elsa_hitl/gait/features.py
-    - src/elsa_hitl/learn/config.py
-    - src/elsa_hitl/learn/opi/__init__.py
-    - src/elsa_hitl/learn/opi/costs.py
-    - src/elsa_hitl/learn/opi/evaluation.py
-    - src/elsa_hitl/learn/opi/improvement.py
-    - src/elsa_hitl/learn/opi/loop.py
-    - src/elsa_hitl/learn/opi/model.py
-    - src/elsa_hitl/learn/opi/quadratic.py
-    - src/elsa_hitl/learn/opi/scaling.py
-    - src/elsa_hitl/learn/reward.py
-    - src/elsa_hitl/learn/transitions.py
-    - src/elsa_hitl/learn/validate/__init__.py
-    - src/elsa_hitl/learn/validate/actions.py
-    - src/elsa_hitl/learn/validate/bellman.py
-    - src/elsa_hitl/learn/validate/crossval.py
-    - src/elsa_hitl/learn/validate/failure.py
-    - src/elsa_hitl/learn/validate/improvement.py
-    - src/elsa_hitl/learn/validate/sensitivity.py
-    - src/elsa_hitl/learn/validate/settings.py
-    - src/elsa_hitl/nbclean.py
-    - src/elsa_hitl/paths.py
-    - src/elsa_hitl/stages/common.py
-    - src/elsa_hitl/stages/validate.py
+    - data/code/06_validate.md5
     params:
     - validate
     outs:
@@ -345,43 +186,7 @@ stages:
       - data/models/baseline
       - data/metrics/baseline.json
       - data/validation/baseline.npz
-      - src/elsa_hitl/campaign/axes.py
-      - src/elsa_hitl/campaign/findings.py
-      - src/elsa_hitl/campaign/presets.py
-      - src/elsa_hitl/campaign/results.py
-      - src/elsa_hitl/campaign/runs.py
-      - src/elsa_hitl/campaign/tables.py
-      - src/elsa_hitl/campaign/thesis_numbers.py
-      - src/elsa_hitl/campaign/units.py
-      - src/elsa_hitl/device.py
-      - src/elsa_hitl/figures/ablation.py
-      - src/elsa_hitl/figures/opi.py
-      - src/elsa_hitl/figures/style.py
-      - src/elsa_hitl/gait/features.py
-      - src/elsa_hitl/learn/config.py
-      - src/elsa_hitl/learn/opi/__init__.py
-      - src/elsa_hitl/learn/opi/costs.py
-      - src/elsa_hitl/learn/opi/evaluation.py
-      - src/elsa_hitl/learn/opi/improvement.py
-      - src/elsa_hitl/learn/opi/loop.py
-      - src/elsa_hitl/learn/opi/model.py
-      - src/elsa_hitl/learn/opi/quadratic.py
-      - src/elsa_hitl/learn/opi/scaling.py
-      - src/elsa_hitl/learn/reward.py
-      - src/elsa_hitl/learn/transitions.py
-      - src/elsa_hitl/learn/validate/__init__.py
-      - src/elsa_hitl/learn/validate/actions.py
-      - src/elsa_hitl/learn/validate/bellman.py
-      - src/elsa_hitl/learn/validate/crossval.py
-      - src/elsa_hitl/learn/validate/failure.py
-      - src/elsa_hitl/learn/validate/improvement.py
-      - src/elsa_hitl/learn/validate/sensitivity.py
-      - src/elsa_hitl/learn/validate/settings.py
-      - src/elsa_hitl/nbclean.py
-      - src/elsa_hitl/paths.py
-      - src/elsa_hitl/stages/ablate.py
-      - src/elsa_hitl/stages/common.py
-      - src/elsa_hitl/stages/validate.py
+      - data/code/07_ablation.md5
       params:
       - ablations.${key}
       - validate
@@ -411,44 +216,7 @@ stages:
     - data/metrics/ablations/lambda_reg.json
     - data/metrics/ablations/lambda_h.json
     - data/metrics/ablations/alpha.json
-    - src/elsa_hitl/campaign/axes.py
-    - src/elsa_hitl/campaign/findings.py
-    - src/elsa_hitl/campaign/presets.py
-    - src/elsa_hitl/campaign/results.py
-    - src/elsa_hitl/campaign/retain.py
-    - src/elsa_hitl/campaign/runs.py
-    - src/elsa_hitl/campaign/thesis_numbers.py
-    - src/elsa_hitl/campaign/units.py
-    - src/elsa_hitl/device.py
-    - src/elsa_hitl/figures/ablation.py
-    - src/elsa_hitl/figures/opi.py
-    - src/elsa_hitl/figures/style.py
-    - src/elsa_hitl/gait/features.py
-    - src/elsa_hitl/learn/config.py
-    - src/elsa_hitl/learn/opi/__init__.py
-    - src/elsa_hitl/learn/opi/costs.py
-    - src/elsa_hitl/learn/opi/evaluation.py
-    - src/elsa_hitl/learn/opi/improvement.py
-    - src/elsa_hitl/learn/opi/loop.py
-    - src/elsa_hitl/learn/opi/model.py
-    - src/elsa_hitl/learn/opi/quadratic.py
-    - src/elsa_hitl/learn/opi/scaling.py
-    - src/elsa_hitl/learn/reward.py
-    - src/elsa_hitl/learn/transitions.py
-    - src/elsa_hitl/learn/validate/__init__.py
-    - src/elsa_hitl/learn/validate/actions.py
-    - src/elsa_hitl/learn/validate/bellman.py
-    - src/elsa_hitl/learn/validate/crossval.py
-    - src/elsa_hitl/learn/validate/failure.py
-    - src/elsa_hitl/learn/validate/improvement.py
-    - src/elsa_hitl/learn/validate/sensitivity.py
-    - src/elsa_hitl/learn/validate/settings.py
-    - src/elsa_hitl/nbclean.py
-    - src/elsa_hitl/paths.py
-    - src/elsa_hitl/stages/ablate.py
-    - src/elsa_hitl/stages/common.py
-    - src/elsa_hitl/stages/retain.py
-    - src/elsa_hitl/stages/validate.py
+    - data/code/08_retain.md5
     params:
     - retain
     - validate
@@ -485,44 +253,7 @@ stages:
     - data/metrics/ablations/alpha.json
     - data/metrics/retained.json
     - data/metrics/retain_decisions.json
-    - src/elsa_hitl/campaign/axes.py
-    - src/elsa_hitl/campaign/findings.py
-    - src/elsa_hitl/campaign/presets.py
-    - src/elsa_hitl/campaign/report.py
-    - src/elsa_hitl/campaign/report_findings.py
-    - src/elsa_hitl/campaign/report_numbers.py
-    - src/elsa_hitl/campaign/results.py
-    - src/elsa_hitl/campaign/retain.py
-    - src/elsa_hitl/campaign/runs.py
-    - src/elsa_hitl/campaign/thesis_numbers.py
-    - src/elsa_hitl/campaign/units.py
-    - src/elsa_hitl/device.py
-    - src/elsa_hitl/gait/features.py
-    - src/elsa_hitl/learn/config.py
-    - src/elsa_hitl/learn/opi/__init__.py
-    - src/elsa_hitl/learn/opi/costs.py
-    - src/elsa_hitl/learn/opi/evaluation.py
-    - src/elsa_hitl/learn/opi/improvement.py
-    - src/elsa_hitl/learn/opi/loop.py
-    - src/elsa_hitl/learn/opi/model.py
-    - src/elsa_hitl/learn/opi/quadratic.py
-    - src/elsa_hitl/learn/opi/scaling.py
-    - src/elsa_hitl/learn/reward.py
-    - src/elsa_hitl/learn/transitions.py
-    - src/elsa_hitl/learn/validate/__init__.py
-    - src/elsa_hitl/learn/validate/actions.py
-    - src/elsa_hitl/learn/validate/bellman.py
-    - src/elsa_hitl/learn/validate/crossval.py
-    - src/elsa_hitl/learn/validate/failure.py
-    - src/elsa_hitl/learn/validate/improvement.py
-    - src/elsa_hitl/learn/validate/sensitivity.py
-    - src/elsa_hitl/learn/validate/settings.py
-    - src/elsa_hitl/nbclean.py
-    - src/elsa_hitl/paths.py
-    - src/elsa_hitl/stages/ablate.py
-    - src/elsa_hitl/stages/common.py
-    - src/elsa_hitl/stages/report.py
-    - src/elsa_hitl/stages/validate.py
+    - data/code/09_report.md5
     params:
     - report
     outs:
@@ -546,65 +277,7 @@ stages:
       && python -m elsa_hitl.nbclean book/executed/10_cohort.ipynb
     deps:
     - notebooks/10_cohort.ipynb
-    - src/elsa_hitl/device.py
-    - src/elsa_hitl/evaluation/closed_loop.py
-    - src/elsa_hitl/evaluation/dataset_size.py
-    - src/elsa_hitl/evaluation/environment.py
-    - src/elsa_hitl/evaluation/episodes.py
-    - src/elsa_hitl/evaluation/metrics.py
-    - src/elsa_hitl/evaluation/strategies/__init__.py
-    - src/elsa_hitl/evaluation/strategies/base.py
-    - src/elsa_hitl/evaluation/strategies/bo.py
-    - src/elsa_hitl/evaluation/strategies/cmaes.py
-    - src/elsa_hitl/evaluation/strategies/opi.py
-    - src/elsa_hitl/evaluation/strategies/simple.py
-    - src/elsa_hitl/evaluation/study.py
-    - src/elsa_hitl/figures/closed_loop.py
-    - src/elsa_hitl/figures/style.py
-    - src/elsa_hitl/gait/events.py
-    - src/elsa_hitl/gait/extract.py
-    - src/elsa_hitl/gait/features.py
-    - src/elsa_hitl/gait/references.py
-    - src/elsa_hitl/gait/zero_phase.py
-    - src/elsa_hitl/healthy.py
-    - src/elsa_hitl/learn/config.py
-    - src/elsa_hitl/learn/opi/__init__.py
-    - src/elsa_hitl/learn/opi/costs.py
-    - src/elsa_hitl/learn/opi/evaluation.py
-    - src/elsa_hitl/learn/opi/improvement.py
-    - src/elsa_hitl/learn/opi/loop.py
-    - src/elsa_hitl/learn/opi/model.py
-    - src/elsa_hitl/learn/opi/quadratic.py
-    - src/elsa_hitl/learn/opi/scaling.py
-    - src/elsa_hitl/learn/reward.py
-    - src/elsa_hitl/learn/transitions.py
-    - src/elsa_hitl/nbclean.py
-    - src/elsa_hitl/paths.py
-    - src/elsa_hitl/rawdata/__init__.py
-    - src/elsa_hitl/rawdata/contract.py
-    - src/elsa_hitl/rawdata/csvfiles.py
-    - src/elsa_hitl/rawdata/read.py
-    - src/elsa_hitl/rawdata/validate.py
-    - src/elsa_hitl/rawdata/write.py
-    - src/elsa_hitl/resources/ankle_torque_quesada2016_falisse.csv
-    - src/elsa_hitl/resources/healthy_ankle_moreira2021_P1_1kmh.csv
-    - src/elsa_hitl/resources/references_moreira2021_P1.csv
-    - src/elsa_hitl/sim/ankle_model.py
-    - src/elsa_hitl/sim/ankle_phases.py
-    - src/elsa_hitl/sim/ankle_stance.py
-    - src/elsa_hitl/sim/block.py
-    - src/elsa_hitl/sim/cohort.py
-    - src/elsa_hitl/sim/config.py
-    - src/elsa_hitl/sim/cycles.py
-    - src/elsa_hitl/sim/participant.py
-    - src/elsa_hitl/sim/protocol.py
-    - src/elsa_hitl/sim/ratings.py
-    - src/elsa_hitl/sim/recording.py
-    - src/elsa_hitl/sim/stance_kernel.py
-    - src/elsa_hitl/sim/truth.py
-    - src/elsa_hitl/stages/closed_loop.py
-    - src/elsa_hitl/stages/cohort.py
-    - src/elsa_hitl/stages/common.py
+    - data/code/10_cohort.md5
     params:
     - closed_loop
     outs:
@@ -638,64 +311,7 @@ stages:
       deps:
       - notebooks/11_closed_loop.ipynb
       - data/closed_loop/cohort
-      - src/elsa_hitl/device.py
-      - src/elsa_hitl/evaluation/closed_loop.py
-      - src/elsa_hitl/evaluation/dataset_size.py
-      - src/elsa_hitl/evaluation/environment.py
-      - src/elsa_hitl/evaluation/episodes.py
-      - src/elsa_hitl/evaluation/metrics.py
-      - src/elsa_hitl/evaluation/strategies/__init__.py
-      - src/elsa_hitl/evaluation/strategies/base.py
-      - src/elsa_hitl/evaluation/strategies/bo.py
-      - src/elsa_hitl/evaluation/strategies/cmaes.py
-      - src/elsa_hitl/evaluation/strategies/opi.py
-      - src/elsa_hitl/evaluation/strategies/simple.py
-      - src/elsa_hitl/evaluation/study.py
-      - src/elsa_hitl/figures/closed_loop.py
-      - src/elsa_hitl/figures/style.py
-      - src/elsa_hitl/gait/events.py
-      - src/elsa_hitl/gait/extract.py
-      - src/elsa_hitl/gait/features.py
-      - src/elsa_hitl/gait/references.py
-      - src/elsa_hitl/gait/zero_phase.py
-      - src/elsa_hitl/healthy.py
-      - src/elsa_hitl/learn/config.py
-      - src/elsa_hitl/learn/opi/__init__.py
-      - src/elsa_hitl/learn/opi/costs.py
-      - src/elsa_hitl/learn/opi/evaluation.py
-      - src/elsa_hitl/learn/opi/improvement.py
-      - src/elsa_hitl/learn/opi/loop.py
-      - src/elsa_hitl/learn/opi/model.py
-      - src/elsa_hitl/learn/opi/quadratic.py
-      - src/elsa_hitl/learn/opi/scaling.py
-      - src/elsa_hitl/learn/reward.py
-      - src/elsa_hitl/learn/transitions.py
-      - src/elsa_hitl/nbclean.py
-      - src/elsa_hitl/paths.py
-      - src/elsa_hitl/rawdata/__init__.py
-      - src/elsa_hitl/rawdata/contract.py
-      - src/elsa_hitl/rawdata/csvfiles.py
-      - src/elsa_hitl/rawdata/read.py
-      - src/elsa_hitl/rawdata/validate.py
-      - src/elsa_hitl/rawdata/write.py
-      - src/elsa_hitl/resources/ankle_torque_quesada2016_falisse.csv
-      - src/elsa_hitl/resources/healthy_ankle_moreira2021_P1_1kmh.csv
-      - src/elsa_hitl/resources/references_moreira2021_P1.csv
-      - src/elsa_hitl/sim/ankle_model.py
-      - src/elsa_hitl/sim/ankle_phases.py
-      - src/elsa_hitl/sim/ankle_stance.py
-      - src/elsa_hitl/sim/block.py
-      - src/elsa_hitl/sim/cohort.py
-      - src/elsa_hitl/sim/config.py
-      - src/elsa_hitl/sim/cycles.py
-      - src/elsa_hitl/sim/participant.py
-      - src/elsa_hitl/sim/protocol.py
-      - src/elsa_hitl/sim/ratings.py
-      - src/elsa_hitl/sim/recording.py
-      - src/elsa_hitl/sim/stance_kernel.py
-      - src/elsa_hitl/sim/truth.py
-      - src/elsa_hitl/stages/closed_loop.py
-      - src/elsa_hitl/stages/common.py
+      - data/code/11_closed_loop.md5
       params:
       - closed_loop
       outs:
@@ -720,64 +336,7 @@ stages:
     - notebooks/11_closed_loop.ipynb
     - data/closed_loop/cohort
     - data/models/default_opi
-    - src/elsa_hitl/device.py
-    - src/elsa_hitl/evaluation/closed_loop.py
-    - src/elsa_hitl/evaluation/dataset_size.py
-    - src/elsa_hitl/evaluation/environment.py
-    - src/elsa_hitl/evaluation/episodes.py
-    - src/elsa_hitl/evaluation/metrics.py
-    - src/elsa_hitl/evaluation/strategies/__init__.py
-    - src/elsa_hitl/evaluation/strategies/base.py
-    - src/elsa_hitl/evaluation/strategies/bo.py
-    - src/elsa_hitl/evaluation/strategies/cmaes.py
-    - src/elsa_hitl/evaluation/strategies/opi.py
-    - src/elsa_hitl/evaluation/strategies/simple.py
-    - src/elsa_hitl/evaluation/study.py
-    - src/elsa_hitl/figures/closed_loop.py
-    - src/elsa_hitl/figures/style.py
-    - src/elsa_hitl/gait/events.py
-    - src/elsa_hitl/gait/extract.py
-    - src/elsa_hitl/gait/features.py
-    - src/elsa_hitl/gait/references.py
-    - src/elsa_hitl/gait/zero_phase.py
-    - src/elsa_hitl/healthy.py
-    - src/elsa_hitl/learn/config.py
-    - src/elsa_hitl/learn/opi/__init__.py
-    - src/elsa_hitl/learn/opi/costs.py
-    - src/elsa_hitl/learn/opi/evaluation.py
-    - src/elsa_hitl/learn/opi/improvement.py
-    - src/elsa_hitl/learn/opi/loop.py
-    - src/elsa_hitl/learn/opi/model.py
-    - src/elsa_hitl/learn/opi/quadratic.py
-    - src/elsa_hitl/learn/opi/scaling.py
-    - src/elsa_hitl/learn/reward.py
-    - src/elsa_hitl/learn/transitions.py
-    - src/elsa_hitl/nbclean.py
-    - src/elsa_hitl/paths.py
-    - src/elsa_hitl/rawdata/__init__.py
-    - src/elsa_hitl/rawdata/contract.py
-    - src/elsa_hitl/rawdata/csvfiles.py
-    - src/elsa_hitl/rawdata/read.py
-    - src/elsa_hitl/rawdata/validate.py
-    - src/elsa_hitl/rawdata/write.py
-    - src/elsa_hitl/resources/ankle_torque_quesada2016_falisse.csv
-    - src/elsa_hitl/resources/healthy_ankle_moreira2021_P1_1kmh.csv
-    - src/elsa_hitl/resources/references_moreira2021_P1.csv
-    - src/elsa_hitl/sim/ankle_model.py
-    - src/elsa_hitl/sim/ankle_phases.py
-    - src/elsa_hitl/sim/ankle_stance.py
-    - src/elsa_hitl/sim/block.py
-    - src/elsa_hitl/sim/cohort.py
-    - src/elsa_hitl/sim/config.py
-    - src/elsa_hitl/sim/cycles.py
-    - src/elsa_hitl/sim/participant.py
-    - src/elsa_hitl/sim/protocol.py
-    - src/elsa_hitl/sim/ratings.py
-    - src/elsa_hitl/sim/recording.py
-    - src/elsa_hitl/sim/stance_kernel.py
-    - src/elsa_hitl/sim/truth.py
-    - src/elsa_hitl/stages/closed_loop.py
-    - src/elsa_hitl/stages/common.py
+    - data/code/11_closed_loop.md5
     params:
     - closed_loop
     outs:
@@ -801,65 +360,7 @@ stages:
     deps:
     - notebooks/12_dataset_size.ipynb
     - data/closed_loop/cohort
-    - src/elsa_hitl/device.py
-    - src/elsa_hitl/evaluation/closed_loop.py
-    - src/elsa_hitl/evaluation/dataset_size.py
-    - src/elsa_hitl/evaluation/environment.py
-    - src/elsa_hitl/evaluation/episodes.py
-    - src/elsa_hitl/evaluation/metrics.py
-    - src/elsa_hitl/evaluation/strategies/__init__.py
-    - src/elsa_hitl/evaluation/strategies/base.py
-    - src/elsa_hitl/evaluation/strategies/bo.py
-    - src/elsa_hitl/evaluation/strategies/cmaes.py
-    - src/elsa_hitl/evaluation/strategies/opi.py
-    - src/elsa_hitl/evaluation/strategies/simple.py
-    - src/elsa_hitl/evaluation/study.py
-    - src/elsa_hitl/figures/closed_loop.py
-    - src/elsa_hitl/figures/style.py
-    - src/elsa_hitl/gait/events.py
-    - src/elsa_hitl/gait/extract.py
-    - src/elsa_hitl/gait/features.py
-    - src/elsa_hitl/gait/references.py
-    - src/elsa_hitl/gait/zero_phase.py
-    - src/elsa_hitl/healthy.py
-    - src/elsa_hitl/learn/config.py
-    - src/elsa_hitl/learn/opi/__init__.py
-    - src/elsa_hitl/learn/opi/costs.py
-    - src/elsa_hitl/learn/opi/evaluation.py
-    - src/elsa_hitl/learn/opi/improvement.py
-    - src/elsa_hitl/learn/opi/loop.py
-    - src/elsa_hitl/learn/opi/model.py
-    - src/elsa_hitl/learn/opi/quadratic.py
-    - src/elsa_hitl/learn/opi/scaling.py
-    - src/elsa_hitl/learn/reward.py
-    - src/elsa_hitl/learn/transitions.py
-    - src/elsa_hitl/nbclean.py
-    - src/elsa_hitl/paths.py
-    - src/elsa_hitl/rawdata/__init__.py
-    - src/elsa_hitl/rawdata/contract.py
-    - src/elsa_hitl/rawdata/csvfiles.py
-    - src/elsa_hitl/rawdata/read.py
-    - src/elsa_hitl/rawdata/validate.py
-    - src/elsa_hitl/rawdata/write.py
-    - src/elsa_hitl/resources/ankle_torque_quesada2016_falisse.csv
-    - src/elsa_hitl/resources/healthy_ankle_moreira2021_P1_1kmh.csv
-    - src/elsa_hitl/resources/references_moreira2021_P1.csv
-    - src/elsa_hitl/sim/ankle_model.py
-    - src/elsa_hitl/sim/ankle_phases.py
-    - src/elsa_hitl/sim/ankle_stance.py
-    - src/elsa_hitl/sim/block.py
-    - src/elsa_hitl/sim/cohort.py
-    - src/elsa_hitl/sim/config.py
-    - src/elsa_hitl/sim/cycles.py
-    - src/elsa_hitl/sim/participant.py
-    - src/elsa_hitl/sim/protocol.py
-    - src/elsa_hitl/sim/ratings.py
-    - src/elsa_hitl/sim/recording.py
-    - src/elsa_hitl/sim/stance_kernel.py
-    - src/elsa_hitl/sim/truth.py
-    - src/elsa_hitl/stages/closed_loop.py
-    - src/elsa_hitl/stages/common.py
-    - src/elsa_hitl/stages/dataset_size.py
+    - data/code/12_dataset_size.md5
     params:
     - closed_loop
     outs:
@@ -884,65 +385,7 @@ stages:
     - notebooks/16_deployment.ipynb
     - data/closed_loop/cohort
     - data/models/default_opi
-    - src/elsa_hitl/device.py
-    - src/elsa_hitl/evaluation/closed_loop.py
-    - src/elsa_hitl/evaluation/dataset_size.py
-    - src/elsa_hitl/evaluation/environment.py
-    - src/elsa_hitl/evaluation/episodes.py
-    - src/elsa_hitl/evaluation/metrics.py
-    - src/elsa_hitl/evaluation/strategies/__init__.py
-    - src/elsa_hitl/evaluation/strategies/base.py
-    - src/elsa_hitl/evaluation/strategies/bo.py
-    - src/elsa_hitl/evaluation/strategies/cmaes.py
-    - src/elsa_hitl/evaluation/strategies/opi.py
-    - src/elsa_hitl/evaluation/strategies/simple.py
-    - src/elsa_hitl/evaluation/study.py
-    - src/elsa_hitl/figures/closed_loop.py
-    - src/elsa_hitl/figures/style.py
-    - src/elsa_hitl/gait/events.py
-    - src/elsa_hitl/gait/extract.py
-    - src/elsa_hitl/gait/features.py
-    - src/elsa_hitl/gait/references.py
-    - src/elsa_hitl/gait/zero_phase.py
-    - src/elsa_hitl/healthy.py
-    - src/elsa_hitl/learn/config.py
-    - src/elsa_hitl/learn/opi/__init__.py
-    - src/elsa_hitl/learn/opi/costs.py
-    - src/elsa_hitl/learn/opi/evaluation.py
-    - src/elsa_hitl/learn/opi/improvement.py
-    - src/elsa_hitl/learn/opi/loop.py
-    - src/elsa_hitl/learn/opi/model.py
-    - src/elsa_hitl/learn/opi/quadratic.py
-    - src/elsa_hitl/learn/opi/scaling.py
-    - src/elsa_hitl/learn/reward.py
-    - src/elsa_hitl/learn/transitions.py
-    - src/elsa_hitl/nbclean.py
-    - src/elsa_hitl/paths.py
-    - src/elsa_hitl/rawdata/__init__.py
-    - src/elsa_hitl/rawdata/contract.py
-    - src/elsa_hitl/rawdata/csvfiles.py
-    - src/elsa_hitl/rawdata/read.py
-    - src/elsa_hitl/rawdata/validate.py
-    - src/elsa_hitl/rawdata/write.py
-    - src/elsa_hitl/resources/ankle_torque_quesada2016_falisse.csv
-    - src/elsa_hitl/resources/healthy_ankle_moreira2021_P1_1kmh.csv
-    - src/elsa_hitl/resources/references_moreira2021_P1.csv
-    - src/elsa_hitl/sim/ankle_model.py
-    - src/elsa_hitl/sim/ankle_phases.py
-    - src/elsa_hitl/sim/ankle_stance.py
-    - src/elsa_hitl/sim/block.py
-    - src/elsa_hitl/sim/cohort.py
-    - src/elsa_hitl/sim/config.py
-    - src/elsa_hitl/sim/cycles.py
-    - src/elsa_hitl/sim/participant.py
-    - src/elsa_hitl/sim/protocol.py
-    - src/elsa_hitl/sim/ratings.py
-    - src/elsa_hitl/sim/recording.py
-    - src/elsa_hitl/sim/stance_kernel.py
-    - src/elsa_hitl/sim/truth.py
-    - src/elsa_hitl/stages/closed_loop.py
-    - src/elsa_hitl/stages/common.py
-    - src/elsa_hitl/stages/deployment.py
+    - data/code/16_deployment.md5
     params:
     - closed_loop
     outs:
@@ -976,65 +419,7 @@ stages:
     - data/closed_loop/runs/clinician_default
     - data/closed_loop/runs/oracle
     - data/closed_loop/runs/default_opi
-    - src/elsa_hitl/device.py
-    - src/elsa_hitl/evaluation/closed_loop.py
-    - src/elsa_hitl/evaluation/dataset_size.py
-    - src/elsa_hitl/evaluation/environment.py
-    - src/elsa_hitl/evaluation/episodes.py
-    - src/elsa_hitl/evaluation/metrics.py
-    - src/elsa_hitl/evaluation/strategies/__init__.py
-    - src/elsa_hitl/evaluation/strategies/base.py
-    - src/elsa_hitl/evaluation/strategies/bo.py
-    - src/elsa_hitl/evaluation/strategies/cmaes.py
-    - src/elsa_hitl/evaluation/strategies/opi.py
-    - src/elsa_hitl/evaluation/strategies/simple.py
-    - src/elsa_hitl/evaluation/study.py
-    - src/elsa_hitl/figures/closed_loop.py
-    - src/elsa_hitl/figures/style.py
-    - src/elsa_hitl/gait/events.py
-    - src/elsa_hitl/gait/extract.py
-    - src/elsa_hitl/gait/features.py
-    - src/elsa_hitl/gait/references.py
-    - src/elsa_hitl/gait/zero_phase.py
-    - src/elsa_hitl/healthy.py
-    - src/elsa_hitl/learn/config.py
-    - src/elsa_hitl/learn/opi/__init__.py
-    - src/elsa_hitl/learn/opi/costs.py
-    - src/elsa_hitl/learn/opi/evaluation.py
-    - src/elsa_hitl/learn/opi/improvement.py
-    - src/elsa_hitl/learn/opi/loop.py
-    - src/elsa_hitl/learn/opi/model.py
-    - src/elsa_hitl/learn/opi/quadratic.py
-    - src/elsa_hitl/learn/opi/scaling.py
-    - src/elsa_hitl/learn/reward.py
-    - src/elsa_hitl/learn/transitions.py
-    - src/elsa_hitl/nbclean.py
-    - src/elsa_hitl/paths.py
-    - src/elsa_hitl/rawdata/__init__.py
-    - src/elsa_hitl/rawdata/contract.py
-    - src/elsa_hitl/rawdata/csvfiles.py
-    - src/elsa_hitl/rawdata/read.py
-    - src/elsa_hitl/rawdata/validate.py
-    - src/elsa_hitl/rawdata/write.py
-    - src/elsa_hitl/resources/ankle_torque_quesada2016_falisse.csv
-    - src/elsa_hitl/resources/healthy_ankle_moreira2021_P1_1kmh.csv
-    - src/elsa_hitl/resources/references_moreira2021_P1.csv
-    - src/elsa_hitl/sim/ankle_model.py
-    - src/elsa_hitl/sim/ankle_phases.py
-    - src/elsa_hitl/sim/ankle_stance.py
-    - src/elsa_hitl/sim/block.py
-    - src/elsa_hitl/sim/cohort.py
-    - src/elsa_hitl/sim/config.py
-    - src/elsa_hitl/sim/cycles.py
-    - src/elsa_hitl/sim/participant.py
-    - src/elsa_hitl/sim/protocol.py
-    - src/elsa_hitl/sim/ratings.py
-    - src/elsa_hitl/sim/recording.py
-    - src/elsa_hitl/sim/stance_kernel.py
-    - src/elsa_hitl/sim/truth.py
-    - src/elsa_hitl/stages/closed_loop.py
-    - src/elsa_hitl/stages/common.py
-    - src/elsa_hitl/stages/compare.py
+    - data/code/13_compare.md5
     params:
     - closed_loop
     outs:
@@ -1055,50 +440,7 @@ stages:
     - data/closed_loop/runs/thesis_opi
     - data/closed_loop/dataset_size
     - data/metrics/ablations
-    - src/elsa_hitl/device.py
-    - src/elsa_hitl/evaluation/diagnosis.py
-    - src/elsa_hitl/evaluation/one_step.py
-    - src/elsa_hitl/figures/diagnosis.py
-    - src/elsa_hitl/figures/style.py
-    - src/elsa_hitl/gait/features.py
-    - src/elsa_hitl/healthy.py
-    - src/elsa_hitl/learn/config.py
-    - src/elsa_hitl/learn/opi/__init__.py
-    - src/elsa_hitl/learn/opi/costs.py
-    - src/elsa_hitl/learn/opi/evaluation.py
-    - src/elsa_hitl/learn/opi/improvement.py
-    - src/elsa_hitl/learn/opi/loop.py
-    - src/elsa_hitl/learn/opi/model.py
-    - src/elsa_hitl/learn/opi/quadratic.py
-    - src/elsa_hitl/learn/opi/scaling.py
-    - src/elsa_hitl/learn/reward.py
-    - src/elsa_hitl/learn/transitions.py
-    - src/elsa_hitl/nbclean.py
-    - src/elsa_hitl/paths.py
-    - src/elsa_hitl/rawdata/__init__.py
-    - src/elsa_hitl/rawdata/contract.py
-    - src/elsa_hitl/rawdata/csvfiles.py
-    - src/elsa_hitl/rawdata/read.py
-    - src/elsa_hitl/rawdata/validate.py
-    - src/elsa_hitl/rawdata/write.py
-    - src/elsa_hitl/resources/ankle_torque_quesada2016_falisse.csv
-    - src/elsa_hitl/resources/healthy_ankle_moreira2021_P1_1kmh.csv
-    - src/elsa_hitl/resources/references_moreira2021_P1.csv
-    - src/elsa_hitl/sim/ankle_model.py
-    - src/elsa_hitl/sim/ankle_phases.py
-    - src/elsa_hitl/sim/ankle_stance.py
-    - src/elsa_hitl/sim/block.py
-    - src/elsa_hitl/sim/cohort.py
-    - src/elsa_hitl/sim/config.py
-    - src/elsa_hitl/sim/cycles.py
-    - src/elsa_hitl/sim/participant.py
-    - src/elsa_hitl/sim/protocol.py
-    - src/elsa_hitl/sim/ratings.py
-    - src/elsa_hitl/sim/recording.py
-    - src/elsa_hitl/sim/stance_kernel.py
-    - src/elsa_hitl/sim/truth.py
-    - src/elsa_hitl/stages/common.py
-    - src/elsa_hitl/stages/diagnosis.py
+    - data/code/14_diagnosis.md5
     params:
     - validate.floor_factor
     outs:
@@ -1118,76 +460,7 @@ stages:
       -p ensemble_seed ${clinic.seed} -p level ${clinic.level} && python -m elsa_hitl.nbclean book/executed/19_calibration.ipynb
     deps:
     - notebooks/19_calibration.ipynb
-    - src/elsa_hitl/clinic/__init__.py
-    - src/elsa_hitl/clinic/advice.py
-    - src/elsa_hitl/clinic/audit.py
-    - src/elsa_hitl/clinic/calibration.py
-    - src/elsa_hitl/clinic/ensemble.py
-    - src/elsa_hitl/clinic/session.py
-    - src/elsa_hitl/device.py
-    - src/elsa_hitl/evaluation/calibration.py
-    - src/elsa_hitl/evaluation/environment.py
-    - src/elsa_hitl/evaluation/episodes.py
-    - src/elsa_hitl/evaluation/metrics.py
-    - src/elsa_hitl/evaluation/strategies/__init__.py
-    - src/elsa_hitl/evaluation/strategies/base.py
-    - src/elsa_hitl/evaluation/strategies/bo.py
-    - src/elsa_hitl/evaluation/strategies/cmaes.py
-    - src/elsa_hitl/evaluation/strategies/opi.py
-    - src/elsa_hitl/evaluation/strategies/simple.py
-    - src/elsa_hitl/figures/calibration.py
-    - src/elsa_hitl/figures/style.py
-    - src/elsa_hitl/gait/events.py
-    - src/elsa_hitl/gait/extract.py
-    - src/elsa_hitl/gait/features.py
-    - src/elsa_hitl/gait/references.py
-    - src/elsa_hitl/gait/zero_phase.py
-    - src/elsa_hitl/healthy.py
-    - src/elsa_hitl/learn/config.py
-    - src/elsa_hitl/learn/opi/__init__.py
-    - src/elsa_hitl/learn/opi/costs.py
-    - src/elsa_hitl/learn/opi/evaluation.py
-    - src/elsa_hitl/learn/opi/improvement.py
-    - src/elsa_hitl/learn/opi/loop.py
-    - src/elsa_hitl/learn/opi/model.py
-    - src/elsa_hitl/learn/opi/quadratic.py
-    - src/elsa_hitl/learn/opi/scaling.py
-    - src/elsa_hitl/learn/reward.py
-    - src/elsa_hitl/learn/transitions.py
-    - src/elsa_hitl/learn/validate/__init__.py
-    - src/elsa_hitl/learn/validate/actions.py
-    - src/elsa_hitl/learn/validate/bellman.py
-    - src/elsa_hitl/learn/validate/crossval.py
-    - src/elsa_hitl/learn/validate/failure.py
-    - src/elsa_hitl/learn/validate/improvement.py
-    - src/elsa_hitl/learn/validate/sensitivity.py
-    - src/elsa_hitl/learn/validate/settings.py
-    - src/elsa_hitl/nbclean.py
-    - src/elsa_hitl/paths.py
-    - src/elsa_hitl/rawdata/__init__.py
-    - src/elsa_hitl/rawdata/contract.py
-    - src/elsa_hitl/rawdata/csvfiles.py
-    - src/elsa_hitl/rawdata/read.py
-    - src/elsa_hitl/rawdata/validate.py
-    - src/elsa_hitl/rawdata/write.py
-    - src/elsa_hitl/resources/ankle_torque_quesada2016_falisse.csv
-    - src/elsa_hitl/resources/healthy_ankle_moreira2021_P1_1kmh.csv
-    - src/elsa_hitl/resources/references_moreira2021_P1.csv
-    - src/elsa_hitl/sim/ankle_model.py
-    - src/elsa_hitl/sim/ankle_phases.py
-    - src/elsa_hitl/sim/ankle_stance.py
-    - src/elsa_hitl/sim/block.py
-    - src/elsa_hitl/sim/cohort.py
-    - src/elsa_hitl/sim/config.py
-    - src/elsa_hitl/sim/cycles.py
-    - src/elsa_hitl/sim/participant.py
-    - src/elsa_hitl/sim/protocol.py
-    - src/elsa_hitl/sim/ratings.py
-    - src/elsa_hitl/sim/recording.py
-    - src/elsa_hitl/sim/stance_kernel.py
-    - src/elsa_hitl/sim/truth.py
-    - src/elsa_hitl/stages/calibration.py
-    - src/elsa_hitl/stages/common.py
+    - data/code/19_calibration.md5
     params:
     - calibration
     - closed_loop.cohort_seed
@@ -1223,53 +496,7 @@ stages:
     - data/transitions
     - data/calibration
     - data/models/default_opi
-    - src/elsa_hitl/clinic/__init__.py
-    - src/elsa_hitl/clinic/advice.py
-    - src/elsa_hitl/clinic/audit.py
-    - src/elsa_hitl/clinic/calibration.py
-    - src/elsa_hitl/clinic/ensemble.py
-    - src/elsa_hitl/clinic/session.py
-    - src/elsa_hitl/device.py
-    - src/elsa_hitl/figures/clinic.py
-    - src/elsa_hitl/figures/style.py
-    - src/elsa_hitl/gait/events.py
-    - src/elsa_hitl/gait/extract.py
-    - src/elsa_hitl/gait/features.py
-    - src/elsa_hitl/gait/references.py
-    - src/elsa_hitl/gait/zero_phase.py
-    - src/elsa_hitl/healthy.py
-    - src/elsa_hitl/learn/config.py
-    - src/elsa_hitl/learn/opi/__init__.py
-    - src/elsa_hitl/learn/opi/costs.py
-    - src/elsa_hitl/learn/opi/evaluation.py
-    - src/elsa_hitl/learn/opi/improvement.py
-    - src/elsa_hitl/learn/opi/loop.py
-    - src/elsa_hitl/learn/opi/model.py
-    - src/elsa_hitl/learn/opi/quadratic.py
-    - src/elsa_hitl/learn/opi/scaling.py
-    - src/elsa_hitl/learn/reward.py
-    - src/elsa_hitl/learn/transitions.py
-    - src/elsa_hitl/learn/validate/__init__.py
-    - src/elsa_hitl/learn/validate/actions.py
-    - src/elsa_hitl/learn/validate/bellman.py
-    - src/elsa_hitl/learn/validate/crossval.py
-    - src/elsa_hitl/learn/validate/failure.py
-    - src/elsa_hitl/learn/validate/improvement.py
-    - src/elsa_hitl/learn/validate/sensitivity.py
-    - src/elsa_hitl/learn/validate/settings.py
-    - src/elsa_hitl/nbclean.py
-    - src/elsa_hitl/paths.py
-    - src/elsa_hitl/rawdata/__init__.py
-    - src/elsa_hitl/rawdata/contract.py
-    - src/elsa_hitl/rawdata/csvfiles.py
-    - src/elsa_hitl/rawdata/read.py
-    - src/elsa_hitl/rawdata/validate.py
-    - src/elsa_hitl/rawdata/write.py
-    - src/elsa_hitl/resources/ankle_torque_quesada2016_falisse.csv
-    - src/elsa_hitl/resources/healthy_ankle_moreira2021_P1_1kmh.csv
-    - src/elsa_hitl/resources/references_moreira2021_P1.csv
-    - src/elsa_hitl/stages/clinic.py
-    - src/elsa_hitl/stages/common.py
+    - data/code/17_clinic.md5
     outs:
     - data/clinic
     - book/executed/17_clinic.ipynb
@@ -1310,57 +537,7 @@ stages:
       - notebooks/18_participant.ipynb
       - ${item}
       - data/calibration
-      - src/elsa_hitl/clinic/__init__.py
-      - src/elsa_hitl/clinic/advice.py
-      - src/elsa_hitl/clinic/audit.py
-      - src/elsa_hitl/clinic/calibration.py
-      - src/elsa_hitl/clinic/ensemble.py
-      - src/elsa_hitl/clinic/session.py
-      - src/elsa_hitl/device.py
-      - src/elsa_hitl/figures/clinic.py
-      - src/elsa_hitl/figures/features.py
-      - src/elsa_hitl/figures/style.py
-      - src/elsa_hitl/gait/events.py
-      - src/elsa_hitl/gait/extract.py
-      - src/elsa_hitl/gait/features.py
-      - src/elsa_hitl/gait/references.py
-      - src/elsa_hitl/gait/zero_phase.py
-      - src/elsa_hitl/healthy.py
-      - src/elsa_hitl/learn/config.py
-      - src/elsa_hitl/learn/opi/__init__.py
-      - src/elsa_hitl/learn/opi/costs.py
-      - src/elsa_hitl/learn/opi/evaluation.py
-      - src/elsa_hitl/learn/opi/improvement.py
-      - src/elsa_hitl/learn/opi/loop.py
-      - src/elsa_hitl/learn/opi/model.py
-      - src/elsa_hitl/learn/opi/quadratic.py
-      - src/elsa_hitl/learn/opi/scaling.py
-      - src/elsa_hitl/learn/reward.py
-      - src/elsa_hitl/learn/transitions.py
-      - src/elsa_hitl/learn/validate/__init__.py
-      - src/elsa_hitl/learn/validate/actions.py
-      - src/elsa_hitl/learn/validate/bellman.py
-      - src/elsa_hitl/learn/validate/crossval.py
-      - src/elsa_hitl/learn/validate/failure.py
-      - src/elsa_hitl/learn/validate/improvement.py
-      - src/elsa_hitl/learn/validate/sensitivity.py
-      - src/elsa_hitl/learn/validate/settings.py
-      - src/elsa_hitl/nbclean.py
-      - src/elsa_hitl/nbtitle.py
-      - src/elsa_hitl/paths.py
-      - src/elsa_hitl/rawdata/__init__.py
-      - src/elsa_hitl/rawdata/contract.py
-      - src/elsa_hitl/rawdata/csvfiles.py
-      - src/elsa_hitl/rawdata/read.py
-      - src/elsa_hitl/rawdata/validate.py
-      - src/elsa_hitl/rawdata/write.py
-      - src/elsa_hitl/resources/ankle_torque_quesada2016_falisse.csv
-      - src/elsa_hitl/resources/healthy_ankle_moreira2021_P1_1kmh.csv
-      - src/elsa_hitl/resources/references_moreira2021_P1.csv
-      - src/elsa_hitl/stages/build_references.py
-      - src/elsa_hitl/stages/build_transitions.py
-      - src/elsa_hitl/stages/common.py
-      - src/elsa_hitl/stages/participant.py
+      - data/code/18_participant.md5
       params:
       - participants.${key}
       - extract_features

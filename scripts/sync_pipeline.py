@@ -1,8 +1,9 @@
 """Write what dvc.yaml and book/_toc.yml derive from the code, so nothing is kept by hand twice.
 
-1. A stage's `src/` deps are exactly the library modules its notebook imports, directly or
-   through other library modules (static import closure), plus the package resources those
-   modules read.
+1. Every stage that runs a notebook depends on data/code/<stage>.md5, the fingerprint of
+   exactly the library code it runs (`elsa_hitl.codedeps`: the static import closure of its
+   notebook and command, plus the resources those modules read), and the first stage, `code`,
+   writes those files. dvc.lock then holds one entry per stage for its code instead of 20-70.
 2. The per-axis entries (each axis's metrics, model folder and executed notebook in the deps
    of `retain`, `report` and `book`; the Ablations part of the book's table of contents) come
    from the one registry of axes, `elsa_hitl.campaign.axes.AXES`.
@@ -16,8 +17,6 @@ imports or axes; tests/test_dvc_yaml.py and `make lint` fail while the files dis
 from __future__ import annotations
 
 import argparse
-import ast
-import json
 import re
 import sys
 from pathlib import Path
@@ -25,82 +24,50 @@ from pathlib import Path
 import yaml
 
 ROOT = Path(__file__).resolve().parents[1]
-SRC = ROOT / "src" / "elsa_hitl"
-RESOURCE = re.compile(r"[\"']([\w.-]+\.csv)[\"']")
+sys.path.insert(0, str(ROOT / "src"))
+
+from elsa_hitl.codedeps import (  # noqa: E402
+    CODE_DIR,
+    COMMAND_MODULES,
+    code_file,
+    command_modules,
+    notebooks,
+)
+
+CODE_STAGE = "code"
+"""The stage that writes every notebook's code fingerprint (`elsa_hitl.codedeps`)."""
+NOTEBOOK = re.compile(r"notebooks/\S+\.ipynb")
+"""The notebook a stage's command executes."""
 
 
-def module_file(name: str) -> Path:
-    """elsa_hitl.figures.opi -> src/elsa_hitl/figures/opi.py (or a package's __init__)."""
-    path = SRC.joinpath(*name.split(".")[1:])
-    return path.with_suffix(".py") if path.with_suffix(".py").exists() else path / "__init__.py"
-
-
-def imports_of(path: Path) -> set[str]:
-    """elsa_hitl modules imported by one library file (relative imports resolved)."""
-    package = ".".join(["elsa_hitl", *path.relative_to(SRC).parent.parts])
-    out = set()
-    for node in ast.walk(ast.parse(path.read_text())):
-        if isinstance(node, ast.ImportFrom):
-            if node.level:
-                base = package.rsplit(".", node.level - 1)[0] if node.level > 1 else package
-                mod = f"{base}.{node.module}" if node.module else base
-            else:
-                mod = node.module or ""
-            if not mod.startswith("elsa_hitl"):
-                continue
-            out.add(mod)
-            for alias in node.names:  # `from elsa_hitl.campaign import thesis_numbers`
-                if module_file(f"{mod}.{alias.name}").exists():
-                    out.add(f"{mod}.{alias.name}")
-        elif isinstance(node, ast.Import):
-            out |= {a.name for a in node.names if a.name.startswith("elsa_hitl")}
-    # a package's modules import its __init__ first
-    out |= {".".join(m.split(".")[:i]) for m in list(out) for i in range(2, m.count(".") + 1)}
-    return {m for m in out if module_file(m).exists()}
-
-
-def closure(modules: set[str]) -> set[str]:
-    todo, seen = list(modules), set()
-    while todo:
-        m = todo.pop()
-        if m in seen:
+def notebook_stages(dvc: dict) -> dict[str, str]:
+    """{stage: notebook} of the stages that execute a notebook (a foreach stage once), in
+    dvc.yaml order; a stage whose command runs a library module that is not part of every
+    notebook's code (`codedeps.COMMAND_MODULES`) is an error."""
+    out = {}
+    for name, stage in dvc["stages"].items():
+        cmd = stage.get("do", stage)["cmd"]
+        nb = NOTEBOOK.search(cmd)
+        if not nb:
             continue
-        seen.add(m)
-        todo += imports_of(module_file(m)) - seen
-    return seen
+        extra = [m for m in command_modules(cmd) if m not in COMMAND_MODULES]
+        if extra:
+            raise ValueError(
+                f"dvc.yaml: stage {name!r} runs {', '.join(extra)}, which is not part of its "
+                f"notebook's code fingerprint; add it to elsa_hitl.codedeps.COMMAND_MODULES"
+            )
+        out[name] = nb.group(0)
+    return out
 
 
-def notebook_modules(path: Path) -> set[str]:
-    code = "\n".join(
-        "".join(c["source"])
-        for c in json.loads(path.read_text())["cells"]
-        if c["cell_type"] == "code"
-    )
-    found = set(re.findall(r"(?:from|import)\s+(elsa_hitl(?:\.\w+)*)", code))
-    return {m for m in found if m != "elsa_hitl" and module_file(m).exists()}
-
-
-def _docstring_only(path: Path) -> bool:
-    body = ast.parse(path.read_text()).body
-    return all(isinstance(n, ast.Expr) and isinstance(n.value, ast.Constant) for n in body)
-
-
-def library_deps(notebook: Path, cmd: str = "") -> list[str]:
-    """src/ files a notebook's stage depends on: the closure of the modules its notebook
-    imports and of those its command runs (`python -m elsa_hitl.nbclean`), and their
-    resources."""
-    run = {
-        m for m in re.findall(r"python -m (elsa_hitl(?:\.\w+)+)", cmd) if module_file(m).exists()
+def code_stage() -> dict:
+    """The `code` stage: reruns when the library or a notebook changes and writes
+    data/code/<notebook>.md5 for every notebook."""
+    return {
+        "cmd": f"python -m elsa_hitl.codedeps {CODE_DIR}",
+        "deps": ["src/elsa_hitl", "notebooks"],
+        "outs": [code_file(p.name) for p in notebooks(ROOT)],
     }
-    files = {module_file(m) for m in closure(notebook_modules(notebook) | run)}
-    files = {f for f in files if not _docstring_only(f)}  # such a file changes no result
-    resources = {
-        SRC / "resources" / name
-        for f in files
-        for name in RESOURCE.findall(f.read_text())
-        if (SRC / "resources" / name).exists()
-    }
-    return sorted(str(p.relative_to(ROOT)) for p in files | resources)
 
 
 AXIS_DEP = re.compile(
@@ -110,7 +77,6 @@ AXIS_DEP = re.compile(
 
 
 def axis_names() -> list[str]:
-    sys.path.insert(0, str(ROOT / "src"))
     from elsa_hitl.campaign.axes import AXES
 
     return [a.name for a in AXES]
@@ -158,13 +124,14 @@ def synced(dvc: dict) -> dict:
     for stage in dvc["stages"].values():
         body = stage.get("do", stage)
         body["deps"] = axis_deps(body.get("deps", []), names)
-    for stage in dvc["stages"].values():
-        body = stage.get("do", stage)
-        nb = re.search(r"notebooks/\S+\.ipynb", body["cmd"])
-        if not nb:
-            continue
-        others = [d for d in body.get("deps", []) if not str(d).startswith("src/")]
-        body["deps"] = others + library_deps(ROOT / nb.group(0), body["cmd"])
+    stages = {k: v for k, v in dvc["stages"].items() if k != CODE_STAGE}
+    for name, notebook in notebook_stages({"stages": stages}).items():
+        body = stages[name].get("do", stages[name])
+        others = [
+            d for d in body.get("deps", []) if not str(d).startswith(("src/", f"{CODE_DIR}/"))
+        ]
+        body["deps"] = [*others, code_file(notebook)]
+    dvc["stages"] = {CODE_STAGE: code_stage(), **stages}
     return dvc
 
 

@@ -1,45 +1,72 @@
-"""Every stage's library dependencies in dvc.yaml are exactly the code its notebook runs
-(directly or through other modules), so changing the code reruns exactly those stages."""
+"""Every notebook stage depends on the fingerprint of exactly the code its notebook runs
+(directly or through other modules), which the `code` stage writes, so changing the code
+reruns exactly those stages."""
 
 import re
+from pathlib import Path
 
 import pytest
 import yaml
 
+from elsa_hitl import codedeps
 from tests.conftest import ROOT, load_script
 
 sync = load_script("sync_pipeline")
+DVC = yaml.safe_load((ROOT / "dvc.yaml").read_text())
 
 
 def stages():
-    for name, stage in yaml.safe_load((ROOT / "dvc.yaml").read_text())["stages"].items():
+    for name, stage in DVC["stages"].items():
         body = stage.get("do", stage)
         nb = re.search(r"notebooks/\S+\.ipynb", body["cmd"])
         if nb:
-            yield (
-                name,
-                ROOT / nb.group(0),
-                [d for d in body.get("deps", []) if d.startswith("src/")],
-                body["cmd"],
-            )
+            yield name, nb.group(0), body.get("deps", [])
 
 
-@pytest.mark.parametrize("name, notebook, deps, cmd", list(stages()), ids=lambda x: str(x)[:30])
-def test_stage_depends_on_the_code_it_runs(name, notebook, deps, cmd):
-    needed = sync.library_deps(notebook, cmd)
-    assert "src/elsa_hitl/nbclean.py" in needed  # every stage cleans its executed notebook
-    assert sorted(deps) == needed, (
-        f"dvc.yaml stage {name!r}: missing {sorted(set(needed) - set(deps))}, "
-        f"stale {sorted(set(deps) - set(needed))}; run python scripts/sync_pipeline.py"
-    )
+@pytest.mark.parametrize("name, notebook, deps", list(stages()), ids=lambda x: str(x)[:30])
+def test_stage_depends_on_the_fingerprint_of_its_notebook(name, notebook, deps):
+    assert codedeps.code_file(notebook) in deps, f"dvc.yaml stage {name!r}"
+    assert notebook in deps, f"dvc.yaml stage {name!r}"
+    # its library files are not listed one by one: the fingerprint stands for them
+    assert not [d for d in deps if d.startswith("src/")], f"dvc.yaml stage {name!r}"
+    assert "src/elsa_hitl/nbclean.py" in codedeps.library_deps(ROOT, ROOT / notebook)
+
+
+def test_code_stage_fingerprints_every_notebook_first():
+    name, code = next(iter(DVC["stages"].items()))
+    assert name == "code"  # first: nothing runs before its fingerprint exists
+    assert code["cmd"] == "python -m elsa_hitl.codedeps data/code"
+    assert code["deps"] == ["src/elsa_hitl", "notebooks"]
+    notebooks = sorted(p.name for p in (ROOT / "notebooks").glob("*.ipynb"))
+    assert code["outs"] == [f"data/code/{Path(n).stem}.md5" for n in notebooks]
+
+
+def test_caches_in_the_code_folders_are_not_code():
+    """Python's and numba's caches land in src/elsa_hitl/**/__pycache__ whenever a stage
+    imports the library; DVC must not see them, or a second `dvc repro` would rerun `code`."""
+    ignored = (ROOT / ".dvcignore").read_text().split()
+    assert {"__pycache__/", "*.pyc", ".ipynb_checkpoints/"} <= set(ignored)
 
 
 def test_closure_follows_imports_through_the_library():
     # the acquire stage reaches the simulator's physics only through other modules
-    deps = sync.library_deps(ROOT / "notebooks" / "01_acquire.ipynb")
+    deps = codedeps.library_deps(ROOT, ROOT / "notebooks" / "01_acquire.ipynb")
     assert "src/elsa_hitl/sim/ankle_model.py" in deps
     assert "src/elsa_hitl/resources/healthy_ankle_moreira2021_P1_1kmh.csv" in deps
     assert not any(d.startswith("src/elsa_hitl/learn/") for d in deps)
+
+
+def test_a_stage_running_another_library_module_is_refused():
+    dvc = {
+        "stages": {
+            "x": {
+                "cmd": "papermill notebooks/01_acquire.ipynb o.ipynb && "
+                "python -m elsa_hitl.cli check"
+            }
+        }
+    }
+    with pytest.raises(ValueError, match=r"stage 'x' runs elsa_hitl.cli"):
+        sync.notebook_stages(dvc)
 
 
 def test_book_depends_on_its_local_extension():

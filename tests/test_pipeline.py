@@ -70,7 +70,8 @@ def uncalibrated(record):
 
 
 SKIP = ("data/", "book/executed/", "book/_build/", ".dvc/", "dvc.lock", ".dvcignore")
-"""Stage outputs and DVC state: the scratch copy starts like a fresh clone before `dvc init`."""
+"""Stage outputs and DVC state: the scratch copy starts like a fresh clone before `dvc init`
+(the project's .dvcignore is copied after it)."""
 
 
 def project_files():
@@ -111,6 +112,7 @@ def project(tmp_path_factory):
     run(["git", "init", "-q"], proj, env)
     run([*dvc, "init", "-q"], proj, env)
     run([*dvc, "config", "core.analytics", "false"], proj, env)
+    shutil.copy(ROOT / ".dvcignore", proj / ".dvcignore")  # the project's, over dvc init's
     first = run([*dvc, "repro"], proj, env)
     return proj, env, dvc, first
 
@@ -254,9 +256,42 @@ def test_executed_notebooks_have_no_errors_or_timestamps(project):
 def test_second_repro_does_nothing(project):
     proj, env, dvc, _ = project
     before = (proj / "dvc.lock").read_text()
+    # caches that importing the library writes beside the code are not code
+    for folder in ("src/elsa_hitl/__pycache__", "src/elsa_hitl/sim/__pycache__"):
+        (proj / folder).mkdir(parents=True, exist_ok=True)
+        (proj / folder / "cached.cpython-311.pyc").write_bytes(b"\0")
+    (proj / "notebooks" / ".ipynb_checkpoints").mkdir(exist_ok=True)
+    (proj / "notebooks" / ".ipynb_checkpoints" / "05_train-checkpoint.ipynb").write_text("{}")
     second = run([*dvc, "repro"], proj, env)
     assert "Running stage" not in second
     assert (proj / "dvc.lock").read_text() == before
+    status = run([*dvc, "status"], proj, env)
+    assert "up to date" in status
+
+
+def test_a_code_edit_reruns_exactly_the_stages_that_run_it(project):
+    """After editing one library file, `dvc repro code` leaves exactly the stages whose
+    notebook's code holds that file out of date (read off the fingerprints independently);
+    the edit undone, nothing is."""
+    proj, env, dvc, _ = project
+    edited = "src/elsa_hitl/figures/acquire.py"
+    path = proj / edited
+    original = path.read_bytes()
+    lock = yaml.safe_load((proj / "dvc.lock").read_text())["stages"]
+    expected = set()
+    for name, stage in lock.items():
+        code = [d["path"] for d in stage.get("deps", []) if d["path"].startswith("data/code/")]
+        if code and edited in (proj / code[0]).read_text():
+            expected.add(name)
+    assert expected and len(expected) < len(lock) - 1  # the file is run by some stages only
+    try:
+        path.write_bytes(original + b"\n# edited\n")
+        run([*dvc, "repro", "--single-item", "code"], proj, env)
+        status = run([*dvc, "status", "--json"], proj, env)
+        assert set(json.loads(status[status.index("{") :])) == expected
+    finally:
+        path.write_bytes(original)
+        run([*dvc, "repro", "--single-item", "code"], proj, env)
     status = run([*dvc, "status"], proj, env)
     assert "up to date" in status
 

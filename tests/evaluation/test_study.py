@@ -130,3 +130,43 @@ def test_local_cluster_workers_run_without_the_profiler() -> None:
     assert list(seen.values()) == [dict(WORKER_CONFIG)]
     assert before == {"distributed.worker.profile.enabled": True}
     assert {key: dask.config.get(key) for key in WORKER_CONFIG} == before
+
+
+TRACKER_SCRIPT = """
+import os, psutil
+from multiprocessing import resource_tracker
+from elsa_hitl.evaluation.study import _resource_tracker_running, open_client
+
+def children():
+    return [p.cmdline()[:3] for p in psutil.Process(os.getpid()).children(recursive=True)]
+
+if __name__ == "__main__":
+    assert not _resource_tracker_running()
+    with open_client("", 1) as client:
+        client.run(os.getpid)
+        assert _resource_tracker_running()  # spawning the worker started it
+    assert not _resource_tracker_running() and children() == [], children()
+    resource_tracker.ensure_running()  # someone else's: left as it is
+    pid = resource_tracker._resource_tracker._pid
+    with open_client("", 1) as client:
+        client.run(os.getpid)
+    assert _resource_tracker_running() and resource_tracker._resource_tracker._pid == pid
+    print("ok")
+"""
+
+
+def test_local_cluster_leaves_no_child_process_behind(tmp_path) -> None:
+    """A LocalCluster's nannies spawn the workers, which starts multiprocessing's resource
+    tracker as a child of this process; it ignores SIGTERM, so a Jupyter kernel (a stage's
+    notebook) waited for it at shutdown until jupyter_client terminated the kernel. Closed, the
+    cluster leaves no child process (in a fresh interpreter: the tracker is per process), and a
+    tracker that was running before it is left running."""
+    import subprocess
+    import sys
+
+    script = tmp_path / "tracker.py"
+    script.write_text(TRACKER_SCRIPT)
+    proc = subprocess.run(
+        [sys.executable, str(script)], capture_output=True, text=True, timeout=120, check=False
+    )
+    assert proc.returncode == 0 and proc.stdout.strip() == "ok", proc.stderr[-3000:]

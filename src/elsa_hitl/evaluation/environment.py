@@ -115,8 +115,9 @@ def contract_frame(table: pd.DataFrame) -> pd.DataFrame:
             values = table[name].to_numpy(dtype=float)
             columns[name] = np.round(values, CONTRACT_DECIMALS[name]) + 0.0
         else:
-            columns[name] = fsm if name == "fsm_state" else table[name]
-    return pd.DataFrame(columns, index=table.index)
+            columns[name] = fsm if name == "fsm_state" else table[name].copy()
+    # the columns are fresh arrays of this frame alone (rounded copies, the cast state)
+    return pd.DataFrame(columns, index=table.index, copy=False)
 
 
 def participant_reference_values(participant: Participant) -> FloatArray:

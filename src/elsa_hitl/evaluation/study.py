@@ -306,9 +306,37 @@ never reads: the small study of benchmarks/bench_closed_loop.py took 1.12x as lo
 The numbers do not change. A remote cluster keeps its own configuration."""
 
 
+def _resource_tracker_running() -> bool:
+    """Whether this process's multiprocessing resource tracker is running (False where the
+    interpreter's multiprocessing has no such tracker)."""
+    from multiprocessing import resource_tracker
+
+    return getattr(getattr(resource_tracker, "_resource_tracker", None), "_fd", None) is not None
+
+
+def _stop_resource_tracker() -> None:
+    """Stop this process's multiprocessing resource tracker (multiprocessing starts a new one
+    when a process is spawned again). Why: the LocalCluster's nannies spawn the workers, which
+    starts the tracker as a child of this process, and it ignores SIGTERM; a Jupyter kernel
+    that ran a stage signals its children with SIGTERM at shutdown and waits for them, so
+    papermill's kernel took 2.4 s longer to shut down (until jupyter_client terminated it) in
+    every stage that ran a LocalCluster (benchmarks/bench_stage_overhead.py). Closing its pipe
+    is how multiprocessing itself stops it."""
+    import gc
+    from multiprocessing import resource_tracker
+
+    gc.collect()  # the nannies' queues unregister their semaphores when they are collected
+    tracker = getattr(resource_tracker, "_resource_tracker", None)
+    stop = getattr(tracker, "_stop", None)
+    if callable(stop):
+        stop()
+
+
 @contextlib.contextmanager
 def open_client(scheduler: str = "", workers: int = 2, processes: bool = True) -> Iterator[Any]:
-    """A Dask client (module docstring); None when workers == 0 and no scheduler is set."""
+    """A Dask client (module docstring); None when workers == 0 and no scheduler is set. A
+    LocalCluster that started multiprocessing's resource tracker stops it again on closing
+    (`_stop_resource_tracker`); one that found it running leaves it."""
     address = scheduler or os.environ.get("DASK_SCHEDULER_ADDRESS", "")
     if not address and workers <= 0:
         yield None
@@ -327,18 +355,23 @@ def open_client(scheduler: str = "", workers: int = 2, processes: bool = True) -
     # the allocator reads its variables when a process starts: before the nanny spawns it;
     # the nanny hands the worker the configuration in force when it starts
     spawn_env = {f"distributed.nanny.pre-spawn-environ.{k}": v for k, v in WORKER_MALLOC.items()}
-    with (
-        dask.config.set({**spawn_env, **WORKER_CONFIG}),
-        LocalCluster(  # type: ignore[no-untyped-call]
-            n_workers=workers,
-            threads_per_worker=1,
-            processes=processes,
-            dashboard_address=":0",
-            **extra,
-        ) as cluster,
-        Client(cluster) as client,  # type: ignore[no-untyped-call]
-    ):
-        yield client
+    tracker_was_running = _resource_tracker_running()
+    try:
+        with (
+            dask.config.set({**spawn_env, **WORKER_CONFIG}),
+            LocalCluster(  # type: ignore[no-untyped-call]
+                n_workers=workers,
+                threads_per_worker=1,
+                processes=processes,
+                dashboard_address=":0",
+                **extra,
+            ) as cluster,
+            Client(cluster) as client,  # type: ignore[no-untyped-call]
+        ):
+            yield client
+    finally:
+        if not tracker_was_running and _resource_tracker_running():
+            _stop_resource_tracker()
 
 
 def _single_thread(fn: Callable[..., Any], *args: Any) -> Any:

@@ -10,7 +10,9 @@ quantisation, dropouts, the true cycles and the felt gait of the rated cycles).
 
 from __future__ import annotations
 
-from dataclasses import dataclass
+import functools
+from collections.abc import Mapping
+from dataclasses import dataclass, field
 from typing import Any
 
 import numba
@@ -137,8 +139,9 @@ def _plan_block(
 
 def _finish_block(
     plan: _BlockPlan, traj: CycleTrajectories, rng: np.random.Generator
-) -> tuple[pd.DataFrame, pd.DataFrame, tuple[float, float, float]]:
-    """Sample, add sensor noise and corruption: (block_NNN.csv table, true cycles, felt gait)."""
+) -> tuple[pd.DataFrame, dict[str, Any], tuple[float, float, float]]:
+    """Sample, add sensor noise and corruption: (block_NNN.csv table, the true cycles' columns
+    (one array of n_cycles per column of `SimulatedBlock.truth_cycles`), felt gait)."""
     cfg, k, kinds, inputs = plan.cfg, plan.block, plan.kinds, plan.inputs
     prot = cfg.protocol
     n_c = prot.cycles_per_block
@@ -195,7 +198,6 @@ def _finish_block(
     cols["corruption"] = kinds[sel]
     # the stride before a missed heel strike loses its end event too
     cols["next_hs_missed"] = np.r_[kinds[2 : n_c + 2] == "missed_hs"]
-    c = pd.DataFrame(cols, copy=False)
     # felt gait: mean over the rated cycles that had a heel strike
     r = prot.rated_cycles
     rated = slice(n_c - r, n_c) if 0 < r <= n_c else slice(0, n_c)  # as iloc[-r:]
@@ -205,7 +207,7 @@ def _finish_block(
         float(np.nanmean(truth["onset_pct"][sel][rated][clean])),
         float(np.nanmean(truth["energy_j_per_kg"][sel][rated][clean])),
     )
-    return table, c, felt
+    return table, cols, felt
 
 
 @dataclass(frozen=True)
@@ -221,12 +223,19 @@ class SimulatedBlock:
     """Comfort rating, 0-10."""
     assistance: int
     """Perceived-assistance rating, 0-10."""
-    truth_cycles: pd.DataFrame
-    """Per cycle: true event times (block time, s), stride, corruption kind (truth only)."""
+    truth_columns: Mapping[str, Any] = field(repr=False)
+    """The columns of `truth_cycles`, one array of n_cycles each (made into a table on first
+    use: the closed-loop study walks thousands of blocks and never reads it)."""
     felt: tuple[float, float, float]
     """Felt drop [deg], push-off onset [% cycle], push-off energy [J/kg] over the rated cycles."""
     latent: tuple[float, float]
     """Noise-free comfort and assistance scores of this block (no carry-over) [points]."""
+
+    @functools.cached_property
+    def truth_cycles(self) -> pd.DataFrame:
+        """Per cycle: true event times (block time, s), stride, corruption kind (truth only),
+        at 6 decimals as the session's cycles.csv holds them."""
+        return pd.DataFrame(dict(self.truth_columns), copy=False).round(6)
 
 
 def simulate_blocks(
@@ -296,7 +305,7 @@ def simulate_blocks(
                 telemetry=table,
                 comfort=comfort,
                 assistance=assistance,
-                truth_cycles=cyc.round(6),
+                truth_columns=cyc,
                 felt=felt,
                 latent=(float(lc[0]), float(la[0])),
             )

@@ -133,7 +133,7 @@ def simulate_session(cfg: VirtualParticipantConfig, progress: bool = True) -> Si
         traj = simulate_cycles(plan.inputs, shapes, cfg.controller, cfg.actuator, cfg.body)
         table, c, felt_k = _finish_block(plan, traj, rng)
         telemetry.append(table)
-        cyc_rows.append(c)
+        cyc_rows.append(pd.DataFrame(c, copy=False))
         felt_rows.append(felt_k)
     felt_arr = np.array(felt_rows)
     felt = FeltGait(felt_arr[:, 0], felt_arr[:, 1], felt_arr[:, 2])

@@ -54,6 +54,7 @@ bench: $(STAMP)  ## every benchmark in benchmarks/ (prints its figures)
 	PATH="$(CURDIR)/$(BIN):$$PATH" $(BIN)/python benchmarks/bench_ablation.py
 	PATH="$(CURDIR)/$(BIN):$$PATH" $(BIN)/python benchmarks/bench_closed_loop.py
 	PATH="$(CURDIR)/$(BIN):$$PATH" $(BIN)/python benchmarks/bench_repro.py
+	PATH="$(CURDIR)/$(BIN):$$PATH" $(BIN)/python benchmarks/bench_stage_overhead.py
 
 check-book: $(STAMP)  ## open the built book in headless Chromium and check every page
 	$(BIN)/python scripts/check_book.py book/_build/html

@@ -112,6 +112,37 @@ def test_a_module_that_gains_code_joins_the_closure(project):
     assert after["02_y.ipynb"] == before["02_y.ipynb"]
 
 
+def test_notebook_import_forms(project):
+    """Magic lines are not Python; `import numpy, elsa_hitl.e` names e; `from elsa_hitl.sub
+    import c` follows the module c; importing elsa_hitl.sub.c runs sub/__init__.py first."""
+    nb = project / "notebooks" / "03_z.ipynb"
+    nb.write_text(notebook("%matplotlib inline\nimport numpy, elsa_hitl.e\n!ls"))
+    assert codedeps.library_deps(project, nb) == EXPECTED["02_y"]
+    nb.write_text(notebook("from elsa_hitl.sub import c"))
+    assert codedeps.library_deps(project, nb) == sorted(
+        [*COMMON, "src/elsa_hitl/d.py", "src/elsa_hitl/sub/c.py"]
+    )
+    (project / "src/elsa_hitl/sub/__init__.py").write_text("LEVEL = 1\n")
+    nb.write_text(notebook("import elsa_hitl.sub.c as c"))
+    assert "src/elsa_hitl/sub/__init__.py" in codedeps.library_deps(project, nb)
+
+
+def test_a_module_added_or_removed_changes_the_closure(project):
+    (project / "src/elsa_hitl/f.py").write_text("F = 1\n")
+    (project / "src/elsa_hitl/e.py").write_text("from elsa_hitl import f\n")
+    nb = project / "notebooks" / "02_y.ipynb"
+    assert "src/elsa_hitl/f.py" in codedeps.library_deps(project, nb)
+    (project / "src/elsa_hitl/e.py").write_text("E = 1\n")
+    (project / "src/elsa_hitl/f.py").unlink()
+    assert codedeps.library_deps(project, nb) == EXPECTED["02_y"]
+
+
+def test_notebook_with_invalid_python_is_named(project):
+    (project / "notebooks" / "03_bad.ipynb").write_text(notebook("def broken(:"))
+    with pytest.raises(ValueError, match=r"03_bad\.ipynb: a code cell is not valid Python"):
+        _fingerprints(project)
+
+
 def test_unreadable_notebook_is_named(project):
     (project / "notebooks" / "03_bad.ipynb").write_text("{not json")
     with pytest.raises(ValueError, match=r"03_bad\.ipynb: not a readable notebook"):

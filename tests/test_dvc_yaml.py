@@ -29,7 +29,9 @@ def test_stage_depends_on_the_fingerprint_of_its_notebook(name, notebook, deps):
     assert notebook in deps, f"dvc.yaml stage {name!r}"
     # its library files are not listed one by one: the fingerprint stands for them
     assert not [d for d in deps if d.startswith("src/")], f"dvc.yaml stage {name!r}"
-    assert "src/elsa_hitl/nbclean.py" in codedeps.library_deps(ROOT, ROOT / notebook)
+    # the notebook calls a stage module's run_<stage> (design.md), so its code holds one
+    code = codedeps.library_deps(ROOT, ROOT / notebook)
+    assert [f for f in code if f.startswith("src/elsa_hitl/stages/") and "common" not in f]
 
 
 def test_code_stage_fingerprints_every_notebook_first():

@@ -84,54 +84,81 @@ def _import_statements(text: str, filename: str) -> tuple[tuple[int, str, tuple[
     return tuple(out)
 
 
-def imports_of(root: Path, path: Path) -> set[str]:
-    """The existing elsa_hitl modules one library file imports (relative imports resolved;
-    `from pkg import mod` counts the module; a package's parents count, as Python imports
-    them first)."""
-    src = root / "src" / "elsa_hitl"
-    package = ".".join(["elsa_hitl", *path.relative_to(src).parent.parts])
+def _resolve(
+    root: Path, package: str, statements: tuple[tuple[int, str, tuple[str, ...]], ...]
+) -> set[str]:
+    """The existing elsa_hitl modules that import statements (`_import_statements`) made in
+    `package` name: relative imports resolved against it, `from pkg import mod` counting the
+    module."""
     out: set[str] = set()
-    for level, module, names in _import_statements(path.read_text(), str(path)):
+    for level, module, names in statements:
         if level < 0:
-            out |= {n for n in names if n.startswith("elsa_hitl")}
+            out |= {n for n in names if n == "elsa_hitl" or n.startswith("elsa_hitl.")}
             continue
         if level:
             base = package.rsplit(".", level - 1)[0] if level > 1 else package
             mod = f"{base}.{module}" if module else base
         else:
             mod = module
-        if not mod.startswith("elsa_hitl"):
+        if mod != "elsa_hitl" and not mod.startswith("elsa_hitl."):
             continue
         out.add(mod)
         for name in names:  # `from elsa_hitl.campaign import thesis_numbers`
             if module_file(root, f"{mod}.{name}").exists():
                 out.add(f"{mod}.{name}")
-    out |= {".".join(m.split(".")[:i]) for m in list(out) for i in range(2, m.count(".") + 1)}
     return {m for m in out if module_file(root, m).exists()}
 
 
+def imports_of(root: Path, path: Path) -> set[str]:
+    """The existing elsa_hitl modules one library file imports (relative imports resolved;
+    `from pkg import mod` counts the module)."""
+    src = root / "src" / "elsa_hitl"
+    package = ".".join(["elsa_hitl", *path.relative_to(src).parent.parts])
+    return _resolve(root, package, _import_statements(path.read_text(), str(path)))
+
+
+def _parents(module: str) -> list[str]:
+    """The packages Python imports before a module: elsa_hitl.a.b -> elsa_hitl, elsa_hitl.a."""
+    parts = module.split(".")
+    return [".".join(parts[:i]) for i in range(1, len(parts))]
+
+
 def closure(root: Path, modules: set[str]) -> set[str]:
-    """`modules` and every library module they import, directly or through others."""
+    """`modules`, the packages that hold them and every library module they import, directly
+    or through others."""
     todo, seen = list(modules), set[str]()
     while todo:
         m = todo.pop()
         if m in seen:
             continue
         seen.add(m)
+        todo += [p for p in _parents(m) if p not in seen]
         todo += imports_of(root, module_file(root, m)) - seen
     return seen
 
 
+MAGIC = re.compile(r"^\s*[%!]")
+"""An IPython magic or shell line of a code cell (`%matplotlib inline`), not Python."""
+
+
 def notebook_modules(root: Path, notebook: Path) -> set[str]:
-    """The existing library modules a notebook's code cells import (the package itself
-    excluded)."""
+    """The existing library modules a notebook's code cells import (parsed as Python, its
+    magic and shell lines left out)."""
     try:
         cells = json.loads(notebook.read_text())["cells"]
     except (OSError, ValueError, KeyError) as err:
         raise ValueError(f"{notebook}: not a readable notebook ({err})") from err
-    code = "\n".join("".join(c["source"]) for c in cells if c["cell_type"] == "code")
-    found = set(re.findall(r"(?:from|import)\s+(elsa_hitl(?:\.\w+)*)", code))
-    return {m for m in found if m != "elsa_hitl" and module_file(root, m).exists()}
+    code = "\n".join(
+        "" if MAGIC.match(line) else line
+        for c in cells
+        if c["cell_type"] == "code"
+        for line in "".join(c["source"]).splitlines()
+    )
+    try:
+        statements = _import_statements(code, str(notebook))
+    except SyntaxError as err:
+        raise ValueError(f"{notebook}: a code cell is not valid Python ({err})") from err
+    return _resolve(root, "elsa_hitl", statements)
 
 
 def _docstring_only(path: Path) -> bool:

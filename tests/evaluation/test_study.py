@@ -146,6 +146,12 @@ if __name__ == "__main__":
         client.run(os.getpid)
         assert _resource_tracker_running()  # spawning the worker started it
     assert not _resource_tracker_running() and children() == [], children()
+    try:  # an error inside the `with`: the same, and the error comes through
+        with open_client("", 1) as client:
+            raise KeyError("inside")
+    except KeyError as err:
+        assert err.args == ("inside",)
+    assert not _resource_tracker_running() and children() == [], children()
     resource_tracker.ensure_running()  # someone else's: left as it is
     pid = resource_tracker._resource_tracker._pid
     with open_client("", 1) as client:
@@ -159,8 +165,9 @@ def test_local_cluster_leaves_no_child_process_behind(tmp_path) -> None:
     """A LocalCluster's nannies spawn the workers, which starts multiprocessing's resource
     tracker as a child of this process; it ignores SIGTERM, so a Jupyter kernel (a stage's
     notebook) waited for it at shutdown until jupyter_client terminated the kernel. Closed, the
-    cluster leaves no child process (in a fresh interpreter: the tracker is per process), and a
-    tracker that was running before it is left running."""
+    cluster leaves no child process (in a fresh interpreter: the tracker is per process), also
+    after an error inside it, the tracker had nothing left to clean up, and a tracker that was
+    running before it is left running."""
     import subprocess
     import sys
 
@@ -170,3 +177,5 @@ def test_local_cluster_leaves_no_child_process_behind(tmp_path) -> None:
         [sys.executable, str(script)], capture_output=True, text=True, timeout=120, check=False
     )
     assert proc.returncode == 0 and proc.stdout.strip() == "ok", proc.stderr[-3000:]
+    # the stopped tracker found nothing left to clean up (it warns of "leaked" objects)
+    assert "leaked" not in proc.stderr and "resource_tracker" not in proc.stderr, proc.stderr

@@ -323,20 +323,26 @@ def _stop_resource_tracker() -> None:
     every stage that ran a LocalCluster (benchmarks/bench_stage_overhead.py). Closing its pipe
     is how multiprocessing itself stops it."""
     import gc
+    import multiprocessing
     from multiprocessing import resource_tracker
 
+    if multiprocessing.active_children():
+        return  # a child still holds the tracker's pipe: stopping would wait for it
     gc.collect()  # the nannies' queues unregister their semaphores when they are collected
     tracker = getattr(resource_tracker, "_resource_tracker", None)
     stop = getattr(tracker, "_stop", None)
     if callable(stop):
-        stop()
+        with contextlib.suppress(ChildProcessError):  # someone reaped it already
+            stop()
 
 
 @contextlib.contextmanager
 def open_client(scheduler: str = "", workers: int = 2, processes: bool = True) -> Iterator[Any]:
     """A Dask client (module docstring); None when workers == 0 and no scheduler is set. A
     LocalCluster that started multiprocessing's resource tracker stops it again on closing
-    (`_stop_resource_tracker`); one that found it running leaves it."""
+    (`_stop_resource_tracker`); one that found it running leaves it. So nothing that
+    multiprocessing tracks (a process, queue, lock or shared memory made with its spawn
+    context inside the `with`) may outlive the `with`: the tracker would clean it up."""
     address = scheduler or os.environ.get("DASK_SCHEDULER_ADDRESS", "")
     if not address and workers <= 0:
         yield None

@@ -1,14 +1,17 @@
 """Write what dvc.yaml and book/_toc.yml derive from the code, so nothing is kept by hand twice.
 
-1. Every stage that runs a notebook depends on data/code/<stage>.md5, the fingerprint of
-   exactly the library code it runs (`elsa_hitl.codedeps`: the static import closure of its
-   notebook and command, plus the resources those modules read), and the first stage, `code`,
-   writes those files. dvc.lock then holds one entry per stage for its code instead of 20-70.
+1. Every stage that runs a notebook depends on data/code/<notebook>.md5, the fingerprint of
+   exactly the library code that notebook runs (`elsa_hitl.codedeps`: the static import
+   closure of its imports and of `codedeps.COMMAND_MODULES`, plus the resources those modules
+   name), and the first stage, `code`, writes one such file per notebook. dvc.lock then holds
+   one entry per stage for its code instead of 20-70.
 2. The per-axis entries (each axis's metrics, model folder and executed notebook in the deps
    of `retain`, `report` and `book`; the Ablations part of the book's table of contents) come
    from the one registry of axes, `elsa_hitl.campaign.axes.AXES`.
-Other entries (notebooks, data, book files) are kept as written. Run it after changing
-imports or axes; tests/test_dvc_yaml.py and `make lint` fail while the files disagree.
+Other entries (notebooks, data, book files) are kept as written. Run it after adding a
+notebook or a stage, or changing axes (a changed import needs no run: the `code` stage works
+the closure out each time); tests/test_dvc_yaml.py and `make lint` fail while the files
+disagree.
 
     python scripts/sync_pipeline.py          # rewrite dvc.yaml and book/_toc.yml
     python scripts/sync_pipeline.py --check  # exit 1 if either is out of date

@@ -14,13 +14,15 @@ Prints, side by side in one run, blocks per second of
   them (BLOCKS_ROUND1), of the last commit with the NumPy stance loop (KERNEL_BASELINE, before
   the compiled `sim.stance_kernel`), of the last commit with the NumPy drive terms, swing
   and resampling (SWING_BASELINE), of the last commit with scipy's zero-phase filter, the
-  swing's NumPy powers and the NumPy window sums of the true cycles (FILTER_BASELINE) and of
-  this tree, on identical inputs (a 20-member cohort,
-  one thread, best of REPEATS), each in a subprocess, and the ratios of this tree to each;
+  swing's NumPy powers and the NumPy window sums of the true cycles (FILTER_BASELINE), of the
+  last commit with the per-cycle maxima and arg-extremes of the extraction and the stance
+  shapes derived per call (WINDOWS_BASELINE) and of this tree, on identical inputs (a
+  20-member cohort, one thread, best of REPEATS), each in a subprocess, and the ratios of
+  this tree to each;
 * seconds per block of the environment `walk_many` (simulation + feature extraction, what
   the closed-loop study pays per walked block) at the study's batches (WALK_BATCHES) of
-  KERNEL_BASELINE, SWING_BASELINE, FILTER_BASELINE and this tree, the same way, in
-  alternation.
+  KERNEL_BASELINE, SWING_BASELINE, FILTER_BASELINE, WINDOWS_BASELINE and this tree, the same
+  way, in alternation.
 Usage: python benchmarks/bench_environment.py [batch] [old_blocks]
 """
 
@@ -46,6 +48,18 @@ BLOCKS_ROUND1 = "6f82f5b"
 KERNEL_BASELINE = "e1b23a3"
 SWING_BASELINE = "c0b8373"
 FILTER_BASELINE = "ce09126"
+WINDOWS_BASELINE = "29bc2ce"
+BLOCK_COMMITS = (
+    BLOCKS_BASELINE,
+    BLOCKS_ROUND1,
+    KERNEL_BASELINE,
+    SWING_BASELINE,
+    FILTER_BASELINE,
+    WINDOWS_BASELINE,
+)
+"""The commits `simulate_blocks` is timed at, besides this tree."""
+WALK_COMMITS = (KERNEL_BASELINE, SWING_BASELINE, FILTER_BASELINE, WINDOWS_BASELINE)
+"""The commits `walk_many` is timed at, besides this tree."""
 BLOCK_BATCHES = (10, 40, 60)
 WALK_BATCHES = (15, 30)
 REPEATS = 3
@@ -139,27 +153,19 @@ def baseline(n_blocks: int) -> tuple[float, float] | None:
 
 
 def block_seconds() -> list[list[float]] | None:
-    """s/block of simulate_blocks at each of BLOCK_BATCHES: [BLOCKS_BASELINE, BLOCKS_ROUND1,
-    KERNEL_BASELINE, SWING_BASELINE, FILTER_BASELINE, this tree], or None without git."""
+    """s/block of simulate_blocks at each of BLOCK_BATCHES: [each of BLOCK_COMMITS, this
+    tree], or None without git."""
     script = _BLOCKS_SCRIPT.format(batches=BLOCK_BATCHES, repeats=REPEATS)
-    commits = (
-        BLOCKS_BASELINE,
-        BLOCKS_ROUND1,
-        KERNEL_BASELINE,
-        SWING_BASELINE,
-        FILTER_BASELINE,
-        None,
-    )
-    runs = [_run_at(c, script) for c in commits]
+    runs = [_run_at(c, script) for c in (*BLOCK_COMMITS, None)]
     return None if any(r is None for r in runs) else [r for r in runs if r is not None]
 
 
 def walk_seconds() -> list[list[float]] | None:
-    """s/block of walk_many at each of WALK_BATCHES: [KERNEL_BASELINE, SWING_BASELINE,
-    FILTER_BASELINE, this tree] (the same inputs, twice in alternation so that a change of
-    the machine's load hits all; the better of the two), or None without git."""
+    """s/block of walk_many at each of WALK_BATCHES: [each of WALK_COMMITS, this tree] (the
+    same inputs, twice in alternation so that a change of the machine's load hits all; the
+    better of the two), or None without git."""
     script = _WALK_SCRIPT.format(batches=WALK_BATCHES, repeats=REPEATS)
-    commits = (KERNEL_BASELINE, SWING_BASELINE, FILTER_BASELINE, None)
+    commits = (*WALK_COMMITS, None)
     found = [_run_at(c, script) for _ in range(2) for c in commits]
     runs = [r for r in found if r is not None]
     if len(runs) < len(found):
@@ -217,12 +223,10 @@ def main(batch: int, old_blocks: int) -> None:
     print(f"{'truth oracle J(p) evaluations/s':38s}{oracle:10.1f}")
     blocks = block_seconds()
     if blocks is not None:
-        names = (BLOCKS_BASELINE, BLOCKS_ROUND1, KERNEL_BASELINE, SWING_BASELINE, FILTER_BASELINE)
-        print_ratios("simulate_blocks s/block", names, BLOCK_BATCHES, blocks)
+        print_ratios("simulate_blocks s/block", BLOCK_COMMITS, BLOCK_BATCHES, blocks)
     walks = walk_seconds()
     if walks is not None:
-        walked = (KERNEL_BASELINE, SWING_BASELINE, FILTER_BASELINE)
-        print_ratios("walk_many s/block", walked, WALK_BATCHES, walks)
+        print_ratios("walk_many s/block", WALK_COMMITS, WALK_BATCHES, walks)
 
 
 def print_ratios(

@@ -11,7 +11,13 @@ changed, each side by side with the way before.
 2. The Jupyter kernel's shutdown after a LocalCluster (what papermill waits for at the end of
    every stage that runs one): a kernel runs `open_client("", 2)` once, then is shut down as
    papermill does; with `study._stop_resource_tracker` as it is and disabled (the way
-   before), alternating, median of --kernels runs each.
+   before), alternating, median of --kernels runs each. Workers are spawned here (with forked
+   workers, `study.worker_start()` on Linux, no tracker is started at all).
+3. A LocalCluster's start, first tasks and close inside a stage's kernel (after the imports
+   of the closed-loop notebook): two workers, each walking one block of a cohort member (the
+   simulator and the feature extraction are loaded), with the workers spawned (the way
+   before) and forked (`study.worker_start()`, now), alternating, median of --kernels runs
+   each; the walked blocks must be the same.
 Usage: python benchmarks/bench_stage_overhead.py [--repeats 5] [--kernels 3]
 """
 
@@ -55,7 +61,9 @@ def rewrite_seconds(text: str, repeats: int) -> float:
 
 
 KERNEL_CODE = """
+import os
 import elsa_hitl.evaluation.study as study
+os.environ["ELSA_HITL_WORKER_START"] = "spawn"
 if {disable}:
     study._stop_resource_tracker = lambda: None
 with study.open_client("", 2) as client:
@@ -78,6 +86,78 @@ def kernel_shutdown_seconds(disable_fix: bool) -> float:
         seconds = time.perf_counter() - t
         kc.stop_channels()
     return seconds
+
+
+CLUSTER_CODE = """
+import os
+import time
+import numpy as np
+import elsa_hitl.evaluation.study as study
+from elsa_hitl.stages.closed_loop import run_closed_loop  # the closed-loop notebook's imports
+
+def first_task(i):
+    from elsa_hitl.evaluation.environment import walk
+    from elsa_hitl.sim.cohort import make_cohort
+    block = walk(make_cohort(2)[i], [0.25, 7.0, 35.0], np.random.default_rng(i))
+    return float(block.measured_reward())
+
+os.environ["ELSA_HITL_WORKER_START"] = "{method}"
+t = time.perf_counter()
+with study.open_client("", 2) as client:
+    up = time.perf_counter() - t
+    rewards = client.gather([client.submit(first_task, i, pure=False) for i in range(2)])
+    ran = time.perf_counter() - t - up
+total = time.perf_counter() - t
+print(repr((up, ran, total, rewards)))
+"""
+
+
+def cluster_seconds(method: str) -> tuple[float, float, float, list[float]]:
+    """(start, first tasks, whole `with`) seconds and the walked rewards, in a fresh kernel."""
+    import ast
+
+    from jupyter_client.manager import start_new_kernel
+
+    km, kc = start_new_kernel(kernel_name="python3")
+    out: list[str] = []
+    try:
+        reply = kc.execute_interactive(
+            CLUSTER_CODE.format(method=method),
+            timeout=300,
+            output_hook=lambda msg: out.append(msg["content"].get("text", "")),
+        )
+        if reply["content"]["status"] != "ok":
+            raise RuntimeError(f"kernel cell failed: {reply['content']}")
+    finally:
+        km.shutdown_kernel(now=False)
+        kc.stop_channels()
+    up, ran, total, rewards = ast.literal_eval("".join(out).strip().splitlines()[-1])
+    return up, ran, total, rewards
+
+
+def start_methods(runs: int) -> None:
+    out: dict[str, list[tuple[float, float, float, list[float]]]] = {"spawn": [], "fork": []}
+    for _ in range(runs):
+        for method in out:
+            out[method].append(cluster_seconds(method))
+    rewards = {m: [r[3] for r in rows] for m, rows in out.items()}
+    if len({repr(r) for rs in rewards.values() for r in rs}) != 1:
+        raise SystemExit(f"forked and spawned workers walked different blocks: {rewards}")
+    med = {}
+    for method, rows in out.items():
+        up, ran, total = (statistics.median(r[i] for r in rows) for i in range(3))
+        med[method] = total
+        label = "spawned (before)" if method == "spawn" else "forked (now)"
+        print(
+            f"LocalCluster in a kernel, workers {label:16s} start {up:5.2f} s, first tasks "
+            f"{ran:5.2f} s, start to closed {total:5.2f} s (median of {runs})"
+        )
+    stages = cluster_stages()
+    saved = med["spawn"] - med["fork"]
+    print(
+        f"saved {saved:.2f} s a stage that runs a LocalCluster; {len(stages)} such stages: "
+        f"{saved * len(stages):.0f} s a full dvc repro (same walked blocks)"
+    )
 
 
 def lockfile(repeats: int) -> None:
@@ -149,6 +229,7 @@ def main() -> None:
     args = ap.parse_args()
     lockfile(args.repeats)
     kernels(args.kernels)
+    start_methods(args.kernels)
 
 
 if __name__ == "__main__":

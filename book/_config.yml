@@ -32,7 +32,6 @@ sphinx:
       default_mode: light      # an explicit mode: no "invalid theme mode" console error
     html_show_copyright: false
     html_show_sphinx: false
-    html_last_updated_fmt: ""
     nb_merge_streams: true
     nb_render_markdown_format: myst   # Markdown outputs (display(Markdown(...))) get the book's MyST, math included
     suppress_warnings: ["mystnb.unknown_mime_type"]

@@ -1,5 +1,7 @@
 """Bundled healthy curves and the stance shapes derived from them."""
 
+import dataclasses
+
 import numpy as np
 import pandas as pd
 import pytest
@@ -78,3 +80,15 @@ def test_prosthesis_profiles_are_push_off_shaped():
         peak, end = torque_shape_landmarks(p["percent"].to_numpy(), p[col].to_numpy())
         assert 44 <= peak <= 54 and 56 <= end <= 66  # peak near 50 %, back to zero near 60 %
         assert 1.2 <= p[col].max() <= 1.8  # N m/kg, plantarflexion positive
+
+
+def test_bundled_stance_shapes_are_derived_once_and_read_only():
+    from elsa_hitl.healthy import bundled_stance_shapes
+
+    shapes = bundled_stance_shapes()
+    assert bundled_stance_shapes() is shapes  # once per process
+    fresh = stance_shapes(bundled_healthy_curves())
+    for field in dataclasses.fields(fresh):
+        np.testing.assert_array_equal(getattr(shapes, field.name), getattr(fresh, field.name))
+    with pytest.raises(ValueError, match="read-only"):
+        shapes.load_share[0] = 0.5  # every simulated block shares them

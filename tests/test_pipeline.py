@@ -253,6 +253,22 @@ def test_executed_notebooks_have_no_errors_or_timestamps(project):
             assert all(o.get("output_type") != "error" for o in cell.get("outputs", []))
 
 
+def test_rendered_book_carries_no_build_date(project):
+    """The book's pages hold no "Last updated" date of the day they were built (Sphinx shows
+    one whenever html_last_updated_fmt is set, "" included), so its hash in dvc.lock does
+    not change from one day to the next."""
+    import datetime
+
+    html_dir = project[0] / "book" / "_build" / "html"
+    today = datetime.date.today()
+    stamps = (today.strftime("%b %d, %Y"), today.isoformat(), "Last updated")
+    pages = sorted(html_dir.rglob("*.html"))
+    assert len(pages) >= 18
+    for page in pages:
+        text = page.read_text()
+        assert not any(s in text for s in stamps), f"{page.name} holds its build date"
+
+
 def test_second_repro_does_nothing(project):
     proj, env, dvc, _ = project
     before = (proj / "dvc.lock").read_text()
@@ -351,9 +367,10 @@ def _numbers(text):
 
 def test_tracked_outputs_equal_the_committed_files(project):
     """A fresh clone's run leaves git's tracked outputs as committed: the baseline's metric
-    files byte for byte (4 significant digits, stages.common.round_metric); the campaign's
-    within 2 % (the lambda_h = 1 fit ends OPTIMAL_INACCURATE and its digits move between
-    machines, docs/decisions.md)."""
+    files exactly (4 significant digits, stages.common.round_metric), but for the numbers
+    whose last digits are the SDP solver's (bootstrap widths, ratios to the SDP floor: within
+    2 %); the campaign's within 2 % (the lambda_h = 1 fit ends OPTIMAL_INACCURATE and its
+    digits move between machines, docs/decisions.md)."""
     proj = project[0]
     tracked = subprocess.run(
         ["git", "ls-files", "data"], cwd=ROOT, capture_output=True, text=True, check=True
@@ -364,10 +381,15 @@ def test_tracked_outputs_equal_the_committed_files(project):
             continue  # the DAG test runs a smaller study than the committed one
         ours, committed = (proj / name).read_text(), (ROOT / name).read_text()
         if name.endswith("baseline.json"):
-            # exact, but for the bootstrap ensemble's widths: quantiles over 20 refits, each
-            # an SDP solve whose last digits may move between machines
+            # exact, but for the bootstrap ensemble's widths (quantiles over 20 refits, each
+            # an SDP solve whose last digits may move between machines) and the curvature's
+            # ratios to the SDP floor (lambda_min sits on eps = 1e-6 to the solver's tolerance:
+            # 1.0 on one CPU, 1.001 on another)
             mine, theirs = json.loads(ours), json.loads(committed)
-            boot = {k for k in theirs if k.startswith("failure_bootstrap_")}
+            boot = {k for k in theirs if k.startswith("failure_bootstrap_")} | {
+                "failure_curvature_condition",
+                "failure_curvature_floor_ratio",
+            }
             assert set(mine) == set(theirs), f"{name}: other keys than the committed file"
             for key in set(theirs) - boot:
                 assert mine[key] == theirs[key], f"{name}: {key} differs from the committed file"

@@ -11,6 +11,8 @@ the six strides at every 1 % of the cycle, derived from those files by `derive_h
 
 from __future__ import annotations
 
+import dataclasses
+import functools
 from dataclasses import dataclass
 from importlib import resources
 from pathlib import Path
@@ -245,3 +247,18 @@ def torque_shape_landmarks(
     after = np.flatnonzero(torque[i:] < 0.05 * torque[i])
     end = float(percent[i + after[0]]) if after.size else float(percent[-1])
     return float(percent[i]), end
+
+
+@functools.cache
+def bundled_stance_shapes() -> StanceShapes:
+    """`stance_shapes` of the bundled healthy curves, derived once per process: every
+    simulated block needs them, and reading the table and fitting the progression exponent
+    cost about 2 ms a call, more than a walked block's resampling. The bundled table is a
+    fixed package resource, so the shapes cannot change; their arrays are read-only, since
+    every caller shares them."""
+    shapes = stance_shapes(bundled_healthy_curves())
+    for f in dataclasses.fields(shapes):
+        value = getattr(shapes, f.name)
+        if isinstance(value, np.ndarray):
+            value.flags.writeable = False
+    return shapes

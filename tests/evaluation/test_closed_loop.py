@@ -18,7 +18,12 @@ from elsa_hitl.evaluation.closed_loop import (
     summarise,
     wilcoxon_against,
 )
-from elsa_hitl.evaluation.strategies import STRATEGIES, StrategySettings, make_strategy
+from elsa_hitl.evaluation.strategies import (
+    FIXED_STRATEGIES,
+    STRATEGIES,
+    StrategySettings,
+    make_strategy,
+)
 from elsa_hitl.evaluation.strategies.opi import OPIStrategySettings
 from elsa_hitl.evaluation.strategies.simple import RandomSearch
 from elsa_hitl.learn.config import DEFAULT_OPI
@@ -54,6 +59,15 @@ def test_clinician_default_walks_mid_box() -> None:
     (res,) = _run(["clinician_default"])
     assert np.allclose(res.walked, [0.25, 7.0, 35.0])
     assert np.allclose(res.regret, TRUTH.regret(np.array([[0.25, 7.0, 35.0]]))[0])
+
+
+def test_fixed_strategies_are_exactly_those_that_observe_nothing() -> None:
+    # the closed_loop stage runs these without a cluster: none of them may walk a block
+    rng = np.random.default_rng(0)
+    observe = {
+        name: make_strategy(name, rng, None, TRUTH.p_star, FAST).observes for name in STRATEGIES
+    }
+    assert set(FIXED_STRATEGIES) == {name for name, obs in observe.items() if not obs}
 
 
 def test_random_search_recommends_its_best_observed_block() -> None:

@@ -78,6 +78,30 @@ def test_strategy_stage_writes_its_folder(project: Path) -> None:
     assert set(pd.read_csv(out / "summary.csv")["strategy"]) == {"gp_bo"}
 
 
+def test_strategy_that_walks_nothing_runs_without_a_cluster(
+    tmp_path: Path, monkeypatch: pytest.MonkeyPatch
+) -> None:
+    opened: list[str] = []
+
+    def fake_client(scheduler: str = "", workers: int = 2, processes: bool = True) -> object:
+        opened.append(scheduler)
+        raise AssertionError("no cluster for a strategy that walks nothing")
+
+    monkeypatch.setattr(stage, "cohort_world", lambda base, settings: FakeWorld())
+    monkeypatch.setattr(stage, "open_client", fake_client)
+    section = {**SECTION, "workers": 2, "scheduler": "tcp://nowhere:1"}
+    for name in ("clinician_default", "oracle"):
+        run = stage.run_closed_loop(name, tmp_path, **section)
+        assert len(run.episodes) == 2 and (run.traces["walked_regret"] >= 0).all()
+    assert opened == []
+    with pytest.raises(AssertionError, match="no cluster"):  # a walking strategy asks for one
+        stage.run_closed_loop("random_search", tmp_path, **section)
+    assert opened == ["tcp://nowhere:1"]
+    # the same numbers as the in-process run of the module's project
+    ref = stage.run_closed_loop("oracle", tmp_path, **SECTION)
+    pd.testing.assert_frame_equal(run.traces, ref.traces)
+
+
 def test_compare_reads_every_run_and_states_a_headline(project: Path) -> None:
     res = run_compare(project, **SECTION)
     assert list(res.summary["strategy"]) == NAMES

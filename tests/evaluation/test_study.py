@@ -3,7 +3,6 @@
 from __future__ import annotations
 
 import dataclasses
-import os
 
 import pandas as pd
 import pytest
@@ -14,11 +13,14 @@ from elsa_hitl.evaluation.strategies.opi import OPIStrategySettings
 from elsa_hitl.evaluation.study import (
     WORKER_CONFIG,
     WORKER_MALLOC,
+    WORKER_START,
     ClosedLoopSettings,
+    _worker_malloc,
     open_client,
     run_dataset_size,
     run_study,
     settings_from_params,
+    worker_start,
 )
 from tests.conftest import ROOT
 from tests.evaluation.fakes import FakeWorld
@@ -94,22 +96,92 @@ def test_thesis_opi_is_the_thesis_baseline_unchanged() -> None:
     assert s.strategies.iterated_opi.config == OPIConfig()
 
 
-def _allocator_environment() -> dict[str, str | None]:
-    return {key: os.environ.get(key) for key in WORKER_MALLOC}
+def _faults_of_temporaries() -> int:
+    """Minor page faults of five 16 MB NumPy temporaries after a first one (a walked block
+    makes such temporaries by the dozen)."""
+    import resource
+
+    import numpy as np
+
+    def once() -> float:
+        return float(np.ones(2_000_000).sum())
+
+    once()
+    before = resource.getrusage(resource.RUSAGE_SELF).ru_minflt
+    for _ in range(5):
+        once()
+    return int(resource.getrusage(resource.RUSAGE_SELF).ru_minflt - before)
 
 
-def test_local_cluster_workers_start_with_the_allocator_settings(
+def _forked() -> bool:
+    """Whether this worker holds the mark its parent set in memory (`_mark_memory`): a forked
+    worker starts with a copy of the parent's memory, a spawned one imports afresh."""
+    import sys
+
+    return hasattr(sys, "_elsa_hitl_parent_mark")
+
+
+@pytest.fixture(autouse=True)
+def _mark_memory(monkeypatch: pytest.MonkeyPatch) -> None:
+    """Mark this process (a forked worker inherits the mark) and run with the default start
+    method whatever the caller's environment says."""
+    import sys
+
+    monkeypatch.setattr(sys, "_elsa_hitl_parent_mark", True, raising=False)
+    monkeypatch.delenv("ELSA_HITL_WORKER_START", raising=False)
+
+
+def test_local_cluster_workers_reuse_freed_memory() -> None:
+    """In a worker, large temporaries come from memory it freed before: no page faults after
+    the first (Dask's nanny default, a 64 KiB trim threshold, fixed the mmap threshold at
+    128 KiB, and each 16 MB temporary then faulted in ~3,900 pages). Forked on Linux, the
+    worker got `WORKER_MALLOC` from mallopt (every parameter set)."""
+    with open_client("", 1) as client:
+        faults = list(client.run(_faults_of_temporaries).values())
+        forked = list(client.run(_forked).values())
+        if worker_start() == "fork":
+            assert list(client.run(_worker_malloc).values()) == [{key: 1 for key in WORKER_MALLOC}]
+    assert forked == [worker_start() == "fork"]
+    assert faults[0] < 500, faults
+
+
+def test_workers_fork_on_linux_and_spawn_elsewhere() -> None:
+    import sys
+
+    assert WORKER_START == ("fork" if sys.platform == "linux" else "spawn")
+    assert worker_start() == WORKER_START
+
+
+def test_the_environment_chooses_another_start_method(monkeypatch: pytest.MonkeyPatch) -> None:
+    """ELSA_HITL_WORKER_START=spawn starts the workers as Dask does by default (the switch
+    should forking ever hang); a name that is not a start method is refused by name."""
+    monkeypatch.setenv("ELSA_HITL_WORKER_START", "spawn")
+    assert worker_start() == "spawn"
+    with open_client("", 1) as client:
+        assert list(client.run(_forked).values()) == [False]
+    monkeypatch.setenv("ELSA_HITL_WORKER_START", "threads")
+    with pytest.raises(ValueError, match="ELSA_HITL_WORKER_START='threads': not a start method"):
+        worker_start()
+    with pytest.raises(ValueError, match="ELSA_HITL_WORKER_START"), open_client("", 1):
+        pass
+
+
+def test_forked_and_spawned_workers_give_the_same_numbers(
     monkeypatch: pytest.MonkeyPatch,
 ) -> None:
-    """The settings reach the worker processes (glibc reads them when a process starts, so
-    they must be in the environment the nanny spawns with, not set later). The nanny leaves
-    them in this process's environment, from which a later worker would inherit them: start
-    without them."""
-    for key in WORKER_MALLOC:
-        monkeypatch.delenv(key, raising=False)
-    with open_client("", 1) as client:
-        seen = client.run(_allocator_environment)
-    assert list(seen.values()) == [dict(WORKER_MALLOC)]
+    """Tasks rebuild everything they use, so what a forked worker inherits cannot change a
+    number: the same study on a spawned and a forked LocalCluster."""
+    import elsa_hitl.evaluation.study as study
+
+    settings = dataclasses.replace(TINY, workers=1, chunk=10)
+    runs = []
+    for method in ("spawn", "fork"):
+        monkeypatch.setattr(study, "WORKER_START", method)
+        with open_client("", 1) as client:
+            assert list(client.run(_forked).values()) == [method == "fork"]
+            runs.append(run_study(FakeWorld(), ["thesis_opi", "gp_bo"], settings, client))
+    for a, b in zip(*runs, strict=True):
+        pd.testing.assert_frame_equal(a, b)
 
 
 def _worker_config() -> dict[str, object]:
@@ -133,9 +205,11 @@ def test_local_cluster_workers_run_without_the_profiler() -> None:
 
 
 TRACKER_SCRIPT = """
-import os, psutil
+import os, psutil, sys
 from multiprocessing import resource_tracker
+import elsa_hitl.evaluation.study as study
 from elsa_hitl.evaluation.study import _resource_tracker_running, open_client
+study.WORKER_START = sys.argv[1]
 
 def children():
     return [p.cmdline()[:3] for p in psutil.Process(os.getpid()).children(recursive=True)]
@@ -144,7 +218,8 @@ if __name__ == "__main__":
     assert not _resource_tracker_running()
     with open_client("", 1) as client:
         client.run(os.getpid)
-        assert _resource_tracker_running()  # spawning the worker started it
+        # spawning the worker started it; a forked worker needs none
+        assert _resource_tracker_running() == (sys.argv[1] == "spawn")
     assert not _resource_tracker_running() and children() == [], children()
     try:  # an error inside the `with`: the same, and the error comes through
         with open_client("", 1) as client:
@@ -161,10 +236,12 @@ if __name__ == "__main__":
 """
 
 
-def test_local_cluster_leaves_no_child_process_behind(tmp_path) -> None:
-    """A LocalCluster's nannies spawn the workers, which starts multiprocessing's resource
-    tracker as a child of this process; it ignores SIGTERM, so a Jupyter kernel (a stage's
-    notebook) waited for it at shutdown until jupyter_client terminated the kernel. Closed, the
+@pytest.mark.parametrize("method", ["spawn", "fork"])
+def test_local_cluster_leaves_no_child_process_behind(tmp_path, method: str) -> None:
+    """A LocalCluster whose nannies spawn the workers starts multiprocessing's resource
+    tracker as a child of this process (forked workers need none); it ignores SIGTERM, so a
+    Jupyter kernel (a stage's notebook) waited for it at shutdown until jupyter_client
+    terminated the kernel. Under either start method, closed, the
     cluster leaves no child process (in a fresh interpreter: the tracker is per process), also
     after an error inside it, the tracker had nothing left to clean up, and a tracker that was
     running before it is left running."""
@@ -174,7 +251,11 @@ def test_local_cluster_leaves_no_child_process_behind(tmp_path) -> None:
     script = tmp_path / "tracker.py"
     script.write_text(TRACKER_SCRIPT)
     proc = subprocess.run(
-        [sys.executable, str(script)], capture_output=True, text=True, timeout=120, check=False
+        [sys.executable, str(script), method],
+        capture_output=True,
+        text=True,
+        timeout=120,
+        check=False,
     )
     assert proc.returncode == 0 and proc.stdout.strip() == "ok", proc.stderr[-3000:]
     # the stopped tracker found nothing left to clean up (it warns of "leaked" objects)

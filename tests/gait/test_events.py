@@ -108,3 +108,55 @@ def test_lowpass_keeps_gaps_and_removes_noise():
         - 799
     )
     assert lag == 0
+
+
+def _reference_loaded_periods(t, torque_f, settings):
+    """loaded_periods written out one period at a time (bisect over Python lists)."""
+    import bisect
+
+    from elsa_hitl.gait.events import _runs, sample_rate
+
+    fs = sample_rate(t)
+    loaded = np.abs(np.nan_to_num(torque_f, nan=0.0)) > settings.load_threshold_nm
+    finite = np.isfinite(torque_f)
+    empty_at = np.flatnonzero(~finite).tolist()
+    merged = []
+    for start, stop in _runs(loaded):
+        if (
+            merged
+            and start - merged[-1][1] <= int(settings.bridge_s * fs)
+            and bisect.bisect_left(empty_at, merged[-1][1]) == bisect.bisect_left(empty_at, start)
+        ):
+            merged[-1][1] = stop
+        else:
+            merged.append([start, stop])
+    min_len = int(settings.min_stance_s * fs)
+    halt = np.flatnonzero(~(finite & (np.abs(torque_f) > 0.5 * settings.load_threshold_nm)))
+    out = []
+    for start, stop in merged:
+        if stop - start < min_len and not (start == 0 or start >= len(t) - min_len):
+            continue
+        k = bisect.bisect_left(halt.tolist(), start)
+        out.append((int(halt[k - 1]) + 1 if k > 0 else 0, stop))
+    return out
+
+
+def test_loaded_periods_equal_the_period_by_period_definition(extracted):
+    from elsa_hitl.gait.events import EventSettings, loaded_periods
+
+    raw, _, _ = extracted
+    settings = EventSettings()
+    tables = list(raw.telemetry)  # dropouts, missed and double heel strikes
+    t = tables[0]["t_s"].to_numpy(float)
+    loud = np.full(t.size, 5.0)  # loaded from the first sample: onset 0, no quiet sample
+    loud[4000:4600] = 0.0  # one swing
+    edited = [loud, np.full(t.size, np.nan), np.zeros(t.size)]
+    n_periods = 0
+    signals = [(x["t_s"].to_numpy(float), x["ankle_torque_nm"].to_numpy(float)) for x in tables]
+    for tt, torque in signals + [(t, x) for x in edited]:
+        got = loaded_periods(tt, torque, settings)
+        assert got == _reference_loaded_periods(tt, torque, settings)
+        n_periods += len(got)
+    assert loaded_periods(t, loud, settings)[0][0] == 0
+    assert loaded_periods(t, edited[1], settings) == []
+    assert n_periods > 300

@@ -9,8 +9,9 @@ or on the order tasks finish.
 Where it runs: `open_client(scheduler, workers)` connects to `scheduler` (params.yaml
 `closed_loop.scheduler`) or, when that is empty, to the DASK_SCHEDULER_ADDRESS environment
 variable; with neither it starts a LocalCluster of `workers` single-threaded processes (BLAS
-pinned to one thread: the OPI solves are small and thread contention costs 4x here), whose
-allocator keeps the memory it has freed (`WORKER_MALLOC`). `workers = 0` runs the tasks in
+pinned to one thread: the OPI solves are small and thread contention costs 4x here), forked
+from this one on Linux (`WORKER_START`), whose allocator keeps the memory it has freed
+(`WORKER_MALLOC`). `workers = 0` runs the tasks in
 this process without Dask (debugging, tiny tests).
 """
 
@@ -20,6 +21,7 @@ import contextlib
 import dataclasses
 import inspect
 import os
+import sys
 from collections.abc import Callable, Iterator, Sequence
 from dataclasses import dataclass, field
 from typing import Any, Protocol
@@ -299,11 +301,60 @@ memory stays with the worker up to 1 GiB and arrays up to 32 MiB come from its h
 numbers do not change, only where the memory comes from. A remote cluster (`scheduler`)
 keeps its own settings: set these variables in its workers' environment there."""
 
+WORKER_START = "fork" if sys.platform == "linux" else "spawn"
+"""How the LocalCluster's nannies start their workers (multiprocessing's start method) unless
+the environment variable ELSA_HITL_WORKER_START names another (`worker_start`). Linux forks:
+a worker then begins with what this process has imported (NumPy, pandas, SciPy, numba, the
+simulator, Dask), where a spawned one imports all of it again and loads the rest of its
+first task's code from scratch. On the two cores of the development machine a cluster was up
+and closed 2 s sooner and ran the same tasks as fast (benchmarks/bench_stage_overhead.py).
+The tasks never rely on state inherited this way: each rebuilds its world, streams and
+thread limits, so the numbers are those of spawned workers (tests/evaluation/test_study.py).
+Elsewhere (macOS: system libraries that are not safe to fork) workers are spawned. A forked
+worker inherits the allocator this process started with, so `WORKER_MALLOC` is applied to it
+with mallopt (`_worker_malloc`) instead of through its environment. Forking a process that
+runs threads (a Jupyter kernel's, the cluster's event loop) is what Dask itself avoids by
+default: distributed resets its own locks in a forked worker and no stage has hung here,
+but should a cluster ever hang while it starts, ELSA_HITL_WORKER_START=spawn is the switch
+(Dask's default; the numbers do not change)."""
+
+
+def worker_start() -> str:
+    """The LocalCluster's start method: ELSA_HITL_WORKER_START when set, else WORKER_START;
+    ValueError naming the variable when it is not a start method of this platform."""
+    import multiprocessing
+
+    chosen = os.environ.get("ELSA_HITL_WORKER_START", "")
+    method = chosen or WORKER_START
+    known = multiprocessing.get_all_start_methods()
+    if method not in known:
+        source = f"ELSA_HITL_WORKER_START={chosen!r}" if chosen else f"WORKER_START={method!r}"
+        raise ValueError(f"{source}: not a start method here; use one of {', '.join(known)}")
+    return method
+
+
 WORKER_CONFIG = {"distributed.worker.profile.enabled": False}
 """Dask settings of the LocalCluster's workers: no statistical profiler. It samples the
 running task's Python stack every 10 ms for the dashboard's profile page, which this study
 never reads: the small study of benchmarks/bench_closed_loop.py took 1.12x as long with it.
 The numbers do not change. A remote cluster keeps its own configuration."""
+
+
+_MALLOPT = {"MALLOC_TRIM_THRESHOLD_": -1, "MALLOC_MMAP_THRESHOLD_": -3}
+"""glibc's mallopt parameter numbers (M_TRIM_THRESHOLD, M_MMAP_THRESHOLD) of WORKER_MALLOC."""
+
+
+def _worker_malloc() -> dict[str, int]:
+    """Set `WORKER_MALLOC` in this (forked worker) process with glibc's mallopt, the same
+    parameters its environment variables set when a process starts. Returns mallopt's result
+    per variable (1: set); {} where the C library has no mallopt (not glibc): the numbers do
+    not depend on it, only where memory comes from."""
+    import ctypes
+
+    mallopt = getattr(ctypes.CDLL(None), "mallopt", None)
+    if mallopt is None:
+        return {}
+    return {key: int(mallopt(_MALLOPT[key], int(value))) for key, value in WORKER_MALLOC.items()}
 
 
 def _resource_tracker_running() -> bool:
@@ -316,12 +367,13 @@ def _resource_tracker_running() -> bool:
 
 def _stop_resource_tracker() -> None:
     """Stop this process's multiprocessing resource tracker (multiprocessing starts a new one
-    when a process is spawned again). Why: the LocalCluster's nannies spawn the workers, which
-    starts the tracker as a child of this process, and it ignores SIGTERM; a Jupyter kernel
-    that ran a stage signals its children with SIGTERM at shutdown and waits for them, so
-    papermill's kernel took 2.4 s longer to shut down (until jupyter_client terminated it) in
-    every stage that ran a LocalCluster (benchmarks/bench_stage_overhead.py). Closing its pipe
-    is how multiprocessing itself stops it."""
+    when a process is spawned again). Why: nannies that spawn their workers (`worker_start`
+    off Linux; forking needs no tracker) start the tracker as a child of this process, and it
+    ignores SIGTERM; a Jupyter kernel that ran a stage signals its children with SIGTERM at
+    shutdown and waits for them, so papermill's kernel took 2.4 s longer to shut down (until
+    jupyter_client terminated it) in every stage that ran such a LocalCluster
+    (benchmarks/bench_stage_overhead.py). Closing its pipe is how multiprocessing itself
+    stops it."""
     import gc
     import multiprocessing
     from multiprocessing import resource_tracker
@@ -361,10 +413,12 @@ def open_client(scheduler: str = "", workers: int = 2, processes: bool = True) -
     # the allocator reads its variables when a process starts: before the nanny spawns it;
     # the nanny hands the worker the configuration in force when it starts
     spawn_env = {f"distributed.nanny.pre-spawn-environ.{k}": v for k, v in WORKER_MALLOC.items()}
+    method = worker_start()
+    start = {"distributed.worker.multiprocessing-method": method}
     tracker_was_running = _resource_tracker_running()
     try:
         with (
-            dask.config.set({**spawn_env, **WORKER_CONFIG}),
+            dask.config.set({**spawn_env, **start, **WORKER_CONFIG}),
             LocalCluster(  # type: ignore[no-untyped-call]
                 n_workers=workers,
                 threads_per_worker=1,
@@ -374,6 +428,8 @@ def open_client(scheduler: str = "", workers: int = 2, processes: bool = True) -
             ) as cluster,
             Client(cluster) as client,  # type: ignore[no-untyped-call]
         ):
+            if processes and method != "spawn":  # forked from this process or a server
+                client.run(_worker_malloc)
             yield client
     finally:
         if not tracker_was_running and _resource_tracker_running():

@@ -41,6 +41,7 @@ from numpy.typing import NDArray
 from scipy.signal import butter, savgol_filter, sosfilt, sosfilt_zi
 
 from elsa_hitl.device import FSM_PUSH_OFF, fsm_heel_strike_indices
+from elsa_hitl.gait.windows import window_argmax, window_argmin
 
 FloatArray = NDArray[np.float64]
 
@@ -197,7 +198,8 @@ def loaded_periods(
     """(start, stop) sample indices of stance periods from the torque loading signature;
     fs [Hz] is `sample_rate(t)` (computed when not given)."""
     fs = sample_rate(t) if fs is None else fs
-    loaded = np.abs(np.nan_to_num(torque_f, nan=0.0)) > settings.load_threshold_nm
+    # an empty sample is not loaded (NaN compares False; it counted as zero torque before)
+    loaded = np.abs(torque_f) > settings.load_threshold_nm
     finite = np.isfinite(torque_f)
     empty_at = np.flatnonzero(~finite).tolist()  # increasing
     # bridge short unloaded gaps (the rollover zero crossing), never across empty samples
@@ -217,15 +219,17 @@ def loaded_periods(
     # refine each onset backwards to where |torque| left the swing level: to just after the
     # last earlier sample that is empty or quiet (0 when there is none)
     quiet = 0.5 * settings.load_threshold_nm
-    halt_at = np.flatnonzero(~(finite & (np.abs(torque_f) > quiet))).tolist()  # increasing
-    out = []
-    for start, stop in merged:
-        truncated = start == 0 or start >= len(t) - min_len  # cut by the recording's start or end
-        if stop - start < min_len and not truncated:
-            continue
-        k = bisect.bisect_left(halt_at, start)
-        out.append((halt_at[k - 1] + 1 if k > 0 else 0, stop))
-    return out
+    # the empty or quiet samples, increasing, after a -1 (so that "none" gives 0)
+    halt_at = np.flatnonzero(np.r_[True, ~(finite & (np.abs(torque_f) > quiet))]) - 1
+    kept = [
+        (start, stop)
+        for start, stop in merged
+        # long enough, or cut by the recording's start or end
+        if stop - start >= min_len or start == 0 or start >= len(t) - min_len
+    ]
+    starts = np.array([start for start, _ in kept], dtype=np.int64)
+    onsets = halt_at[np.searchsorted(halt_at, starts, side="left") - 1] + 1
+    return list(zip(onsets.tolist(), [stop for _, stop in kept], strict=True))
 
 
 @dataclass(frozen=True)
@@ -462,9 +466,9 @@ def block_events(
     indices; for every cycle the same as `events_of_cycle`.
 
     The window arithmetic and the finiteness / sign tests are integer operations over all
-    cycles at once (counts of the block's non-finite or non-positive samples per window);
-    only the arg-min of the angle and the arg-max of the power are taken cycle by cycle
-    (and the rare power fallback for the push-off start).
+    cycles at once (counts of the block's non-finite or non-positive samples per window),
+    and so are the arg-min of the angle and the arg-max of the power (`gait.windows`); only
+    the rare power fallback for the push-off start runs cycle by cycle.
     """
     a, b = bounds[:-1], bounds[1:]
     n_samples = sig.angle.size
@@ -496,8 +500,8 @@ def block_events(
     bad_angle = np.flatnonzero(~np.isfinite(sig.angle))
     ok = (stop - a > 3) & (count_in(bad_angle, a, stop) == 0)
     mpa = np.full(a.size, -1, dtype=np.int64)
-    for c in np.flatnonzero(ok).tolist():
-        mpa[c] = a[c] + int(np.argmin(sig.angle[a[c] : stop[c]]))
+    found = np.flatnonzero(ok)
+    mpa[found] = window_argmin(sig.angle, a[found], stop[found])
 
     power = sig.power
     for c in np.flatnonzero((po_start < 0) & (mpa >= 0)).tolist():
@@ -508,13 +512,13 @@ def block_events(
     bad_power = np.flatnonzero(~np.isfinite(power))
     ok = (po_start >= 0) & (hi - po_start > 3)
     ok &= count_in(bad_power, np.maximum(po_start, 0), hi) == 0
-    non_positive = np.flatnonzero(power <= 0)
+    # the non-positive samples, then one past the block (no such sample after the peak)
+    non_positive = np.append(np.flatnonzero(power <= 0), n_samples)
     po_end = np.full(a.size, -1, dtype=np.int64)
-    for c in np.flatnonzero(ok).tolist():
-        s0, s1 = int(po_start[c]), int(hi[c])
-        peak = s0 + int(np.argmax(power[s0:s1]))
-        if power[peak] > 0:  # the window's maximum (it is finite)
-            nxt = int(np.searchsorted(non_positive, peak))
-            after = int(non_positive[nxt]) if nxt < non_positive.size else s1
-            po_end[c] = after if after < s1 else s1 - 1
+    found = np.flatnonzero(ok)
+    s1 = hi[found]
+    peak = window_argmax(power, po_start[found], s1)
+    rises = power[peak] > 0  # the window's maximum (it is finite)
+    after = non_positive[np.searchsorted(non_positive, peak)]
+    po_end[found[rises]] = np.where(after < s1, after, s1 - 1)[rises]
     return BlockEvents(a, b, mpa, po_start, po_end, toe, source)

@@ -46,6 +46,7 @@ from elsa_hitl.gait.events import (
     velocity_from_angle,
 )
 from elsa_hitl.gait.features import FEATURES, block_features
+from elsa_hitl.gait.windows import window_reduce
 from elsa_hitl.rawdata import RawSession
 
 REASONS = (
@@ -121,20 +122,23 @@ def _block_signals(table: pd.DataFrame, ev: EventSettings) -> _BlockSignals:
     fsm = table["fsm_state"].to_numpy(dtype=float, na_value=np.nan)
     angle_raw = table["ankle_angle_deg"].to_numpy(float)
     torque_raw = table["ankle_torque_nm"].to_numpy(float)
-    has_vel = "ankle_velocity_dps" in table.columns and table["ankle_velocity_dps"].notna().any()
+    # the recorded velocity, None when the channel is absent or empty (derived from the angle)
+    vel_raw = table["ankle_velocity_dps"].to_numpy(float) if "ankle_velocity_dps" in table else None
+    if vel_raw is not None and np.isnan(vel_raw).all():
+        vel_raw = None
     # (name, raw signal, cut-off): every channel filtered in one call, each at its cut-off
     jobs = [("angle", angle_raw, ev.angle_cutoff_hz), ("torque", torque_raw, ev.torque_cutoff_hz)]
     if ev.f1_cutoff_hz != ev.angle_cutoff_hz:
         jobs.append(("angle_f1", angle_raw, ev.f1_cutoff_hz))
-    if has_vel:
-        jobs.append(("vel", table["ankle_velocity_dps"].to_numpy(float), ev.angle_cutoff_hz))
+    if vel_raw is not None:
+        jobs.append(("vel", vel_raw, ev.angle_cutoff_hz))
     rows = lowpass_rows(
         np.stack([x for _, x, _ in jobs]), fs, [c for _, _, c in jobs], ev.filter_order
     )
     filtered = dict(zip([name for name, _, _ in jobs], rows, strict=True))
     angle, torque = filtered["angle"], filtered["torque"]
     angle_f1 = filtered.get("angle_f1", angle)
-    vel = filtered["vel"] if has_vel else velocity_from_angle(angle, fs)
+    vel = filtered["vel"] if vel_raw is not None else velocity_from_angle(angle, fs)
     empty = np.isnan(angle_raw) | np.isnan(torque_raw) | np.isnan(fsm) | np.isnan(vel)
     return _BlockSignals(t, fsm, angle_raw, torque_raw, angle, torque, angle_f1, vel, empty, fs)
 
@@ -184,14 +188,17 @@ def _reject_reasons(
     }
     failure = np.zeros(a.size, dtype=bool)
     torque = s.torque
-    for c in np.flatnonzero(~np.logical_or.reduce(list(checks.values()))).tolist():
-        lo, hi, p0, p1 = int(a[c]), int(b[c]), int(po_start[c]), int(po_end[c])
-        failure[c] = bool(
-            sig.power[p0 : p1 + 1].max() <= 0
-            or _std(torque[lo : int(ev.toe_off[c])]) < settings.min_torque_sd_nm
-            # np.fmax.reduce is np.nanmax without its all-NaN warning check
-            or np.fmax.reduce(np.abs(torque[lo:hi])) > settings.max_abs_torque_nm
-        )
+    cand = np.flatnonzero(~np.logical_or.reduce(list(checks.values())))
+    # no positive power in push-off, a flat torque over stance, or a torque out of range
+    # (np.fmax is np.nanmax without its all-NaN warning); the flat-torque check runs where
+    # the first passes, as the `or` of the three evaluated it
+    no_power = window_reduce(np.maximum, sig.power, po_start[cand], po_end[cand] + 1) <= 0
+    too_high = window_reduce(np.fmax, np.abs(torque), a[cand], b[cand]) > settings.max_abs_torque_nm
+    flat = np.zeros(cand.size, dtype=bool)
+    for i in np.flatnonzero(~no_power).tolist():
+        lo, stop = int(a[cand[i]]), int(ev.toe_off[cand[i]])
+        flat[i] = _std(torque[lo:stop]) < settings.min_torque_sd_nm
+    failure[cand] = no_power | flat | too_high
     checks["reconstruction_failure"] = failure
     return np.asarray(np.select(list(checks.values()), list(checks), default=""))
 

@@ -10,6 +10,8 @@ from __future__ import annotations
 import numpy as np
 from numpy.typing import NDArray
 
+from elsa_hitl.gait.windows import window_reduce
+
 FEATURES = ("f1", "f2", "f3", "f4", "f5", "f6")
 FEATURE_NAMES = {
     "f1": "plantarflexion drop after heel strike",
@@ -66,8 +68,8 @@ def block_features(
 
     Bit-identical to `cycle_features` of each cycle: the differences are the same array
     operations; the plantarflexion velocity, power and trapezoid terms are formed once over
-    the block by the same elementwise formulas, and each cycle's maxima and trapezoid sum are
-    reduced over its window (the same contiguous sum as `np.trapezoid`).
+    the block by the same elementwise formulas, and each cycle's maxima (`window_reduce`) and
+    trapezoid sum are reduced over its window (the same contiguous sum as `np.trapezoid`).
     """
     pf_vel = -velocity
     power = torque * np.deg2rad(pf_vel)
@@ -77,8 +79,9 @@ def block_features(
     out[0] = angle[mpa] - angle[hs]
     out[1] = t[po_start] - t[mpa]
     out[3] = t[po_end] - t[po_start]
+    out[2] = window_reduce(np.maximum, pf_vel, po_start, po_end + 1)
+    out[4] = window_reduce(np.maximum, torque, po_start, po_end + 1)
+    # np.sum of each window (pairwise), not np.add.reduceat (sequential): see window_reduce
     for i, (s0, s1) in enumerate(zip(po_start.tolist(), po_end.tolist(), strict=True)):
-        out[2, i] = np.max(pf_vel[s0 : s1 + 1])
-        out[4, i] = np.max(torque[s0 : s1 + 1])
         out[5, i] = terms[s0:s1].sum()
     return out

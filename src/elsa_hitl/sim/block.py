@@ -21,7 +21,7 @@ import pandas as pd
 from numpy.typing import ArrayLike, NDArray
 
 from elsa_hitl.device import TABLE_5_2
-from elsa_hitl.healthy import bundled_healthy_curves, stance_shapes
+from elsa_hitl.healthy import bundled_stance_shapes
 from elsa_hitl.sim.ankle_model import CycleInputs, CycleTrajectories
 from elsa_hitl.sim.config import CORRUPTIONS, VirtualParticipantConfig
 from elsa_hitl.sim.cycles import (
@@ -273,7 +273,7 @@ def simulate_blocks(
         n_arr = np.array([c.protocol.n_blocks for c in cfgs], dtype=int)
     else:
         n_arr = np.broadcast_to(np.asarray(n_blocks, dtype=int), (n_b,))
-    shapes = stance_shapes(bundled_healthy_curves())
+    shapes = bundled_stance_shapes()
     plans = [_plan_block(cfgs[i], rngs[i], p[i], int(k_arr[i]), int(n_arr[i])) for i in range(n_b)]
     # the blocks' cycles and the carry-over anchors (the noise-free scores at each block's
     # previous parameters) in one integration, each exactly as its own call

@@ -17,7 +17,7 @@ import numba
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
-from elsa_hitl.healthy import StanceShapes, bundled_healthy_curves, stance_shapes
+from elsa_hitl.healthy import StanceShapes, bundled_stance_shapes
 from elsa_hitl.sim.ankle_model import CycleInputs, CycleTrajectories, simulate_cycles
 from elsa_hitl.sim.config import VirtualParticipantConfig
 from elsa_hitl.sim.ratings import FeltGait, noise_free_scores
@@ -319,7 +319,7 @@ def nominal_cycle_truth_many(
 ) -> list[dict[str, FloatArray]]:
     """`nominal_cycle_truth` of several participants at once: parameters[i] (m_i, 3) for
     cfgs[i]; all cycles go through one vectorised integration (`_integrate`)."""
-    shapes = stance_shapes(bundled_healthy_curves())
+    shapes = bundled_stance_shapes()
     sets: list[CycleInputs] = []
     owners: list[int] = []
     for i, (cfg, p) in enumerate(zip(cfgs, parameters, strict=True)):
@@ -422,7 +422,7 @@ def integrate_with_scores(
     """`_integrate(inputs, cfgs)` and `noise_free_block_scores(score_cfgs[i],
     score_parameters[i])` for every i, all cycles in one vectorised integration (the stance
     loop's cost per time step is shared); every number equals that of its own call."""
-    shapes = shapes or stance_shapes(bundled_healthy_curves())
+    shapes = shapes or bundled_stance_shapes()
     ps = [np.atleast_2d(np.asarray(p, dtype=float)) for p in score_parameters]
     nominal = [_nominal_inputs(cfg, p) for cfg, p in zip(score_cfgs, ps, strict=True)]
     trajs = _integrate([*inputs, *nominal], [*cfgs, *score_cfgs], shapes)

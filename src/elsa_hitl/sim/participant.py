@@ -26,7 +26,7 @@ import pandas as pd
 from tqdm import tqdm
 
 from elsa_hitl.device import TABLE_5_2, TUNED_PARAMETERS
-from elsa_hitl.healthy import StanceShapes, bundled_healthy_curves, stance_shapes
+from elsa_hitl.healthy import StanceShapes, bundled_stance_shapes
 from elsa_hitl.sim.ankle_model import simulate_cycles
 from elsa_hitl.sim.block import (
     SimulatedBlock,
@@ -122,7 +122,7 @@ def simulate_session(cfg: VirtualParticipantConfig, progress: bool = True) -> Si
     """Simulate the whole protocol. Deterministic for a given configuration (seed included)."""
     rng = np.random.default_rng(cfg.seed)
     prot = cfg.protocol
-    shapes: StanceShapes = stance_shapes(bundled_healthy_curves())
+    shapes: StanceShapes = bundled_stance_shapes()
     params = random_schedule(prot, rng, TABLE_5_2)
     telemetry: list[pd.DataFrame] = []
     cyc_rows: list[pd.DataFrame] = []

@@ -2,7 +2,9 @@
 (data/closed_loop/runs/<strategy>/).
 
 Reads the cohort stage's optima (data/closed_loop/cohort/optima.csv), runs every participant x
-seed episode of the strategy on Dask (`evaluation.study`), and writes episodes.parquet (one row
+seed episode of the strategy on Dask (`evaluation.study`; in this process for a strategy that
+walks nothing, the clinician default and the oracle: a cluster would only add its start-up, and
+the numbers do not depend on where episodes run), and writes episodes.parquet (one row
 per episode: final regret, blocks to threshold, cumulative regret, one-step share),
 traces.parquet (one row per episode and block: regret of the recommendation and of the walked
 block, both parameter sets) and summary.csv (the strategy over participants).
@@ -10,6 +12,7 @@ block, both parameter sets) and summary.csv (the strategy over participants).
 
 from __future__ import annotations
 
+import contextlib
 import shutil
 from pathlib import Path
 from typing import Any, NamedTuple
@@ -17,7 +20,7 @@ from typing import Any, NamedTuple
 import pandas as pd
 
 from elsa_hitl.evaluation.closed_loop import summarise
-from elsa_hitl.evaluation.strategies import STRATEGIES
+from elsa_hitl.evaluation.strategies import FIXED_STRATEGIES, STRATEGIES
 from elsa_hitl.evaluation.study import (
     ClosedLoopSettings,
     CohortWorld,
@@ -84,7 +87,9 @@ def run_closed_loop(strategy: str, root: Path | None = None, **section: Any) -> 
     default = default_opi_config(base) if strategy == "default_opi" else None
     settings = settings_from_params(**section, default_opi=default)
     world = cohort_world(base, settings)
-    with open_client(settings.scheduler, settings.workers) as client:
+    walks = strategy not in FIXED_STRATEGIES
+    cm = open_client(settings.scheduler, settings.workers) if walks else contextlib.nullcontext()
+    with cm as client:
         episodes, traces = run_study(world, [strategy], settings, client)
     summary = summarise(episodes, settings.interval, settings.n_boot, settings.seed)
     out = closed_loop_dir(base) / "runs" / strategy

@@ -45,6 +45,10 @@ STRATEGIES: tuple[str, ...] = (
 OPI_STRATEGIES: tuple[str, ...] = ("thesis_opi", "iterated_opi", "default_opi")
 """Strategies whose one-step recommendations are scored."""
 
+FIXED_STRATEGIES: tuple[str, ...] = ("clinician_default", "oracle")
+"""Strategies that walk one fixed setting and observe nothing (`FixedStrategy`, observes =
+False): their episodes walk no block, only the truth scores them."""
+
 
 @dataclass(frozen=True)
 class StrategySettings:
@@ -102,6 +106,7 @@ def make_strategy(
 
 
 __all__ = [
+    "FIXED_STRATEGIES",
     "OPI_STRATEGIES",
     "STRATEGIES",
     "MeasuredBlock",

@@ -171,12 +171,10 @@ def test_forked_and_spawned_workers_give_the_same_numbers(
 ) -> None:
     """Tasks rebuild everything they use, so what a forked worker inherits cannot change a
     number: the same study on a spawned and a forked LocalCluster."""
-    import elsa_hitl.evaluation.study as study
-
     settings = dataclasses.replace(TINY, workers=1, chunk=10)
     runs = []
     for method in ("spawn", "fork"):
-        monkeypatch.setattr(study, "WORKER_START", method)
+        monkeypatch.setenv("ELSA_HITL_WORKER_START", method)
         with open_client("", 1) as client:
             assert list(client.run(_forked).values()) == [method == "fork"]
             runs.append(run_study(FakeWorld(), ["thesis_opi", "gp_bo"], settings, client))
@@ -207,9 +205,8 @@ def test_local_cluster_workers_run_without_the_profiler() -> None:
 TRACKER_SCRIPT = """
 import os, psutil, sys
 from multiprocessing import resource_tracker
-import elsa_hitl.evaluation.study as study
 from elsa_hitl.evaluation.study import _resource_tracker_running, open_client
-study.WORKER_START = sys.argv[1]
+os.environ["ELSA_HITL_WORKER_START"] = sys.argv[1]
 
 def children():
     return [p.cmdline()[:3] for p in psutil.Process(os.getpid()).children(recursive=True)]

@@ -119,7 +119,7 @@ print(n / (time.perf_counter() - t0), n / (time.process_time() - c0))
 """
 
 
-def _run_at(commit: str | None, script: str) -> list[float] | None:
+def run_at(commit: str | None, script: str) -> list[float] | None:
     """The numbers `script` prints, run on the src of `commit` (extracted with `git archive`;
     None: this tree), or None without git."""
     repo = Path(__file__).resolve().parents[1]
@@ -148,7 +148,7 @@ def _run_at(commit: str | None, script: str) -> list[float] | None:
 
 def baseline(n_blocks: int) -> tuple[float, float] | None:
     """(blocks/s, CPU blocks/s) of the baseline commit's session, or None without git."""
-    out = _run_at(BASELINE, _BASELINE_SCRIPT.format(n=n_blocks))
+    out = run_at(BASELINE, _BASELINE_SCRIPT.format(n=n_blocks))
     return None if out is None else (out[0], out[1])
 
 
@@ -156,7 +156,7 @@ def block_seconds() -> list[list[float]] | None:
     """s/block of simulate_blocks at each of BLOCK_BATCHES: [each of BLOCK_COMMITS, this
     tree], or None without git."""
     script = _BLOCKS_SCRIPT.format(batches=BLOCK_BATCHES, repeats=REPEATS)
-    runs = [_run_at(c, script) for c in (*BLOCK_COMMITS, None)]
+    runs = [run_at(c, script) for c in (*BLOCK_COMMITS, None)]
     return None if any(r is None for r in runs) else [r for r in runs if r is not None]
 
 
@@ -166,7 +166,7 @@ def walk_seconds() -> list[list[float]] | None:
     better of the two), or None without git."""
     script = _WALK_SCRIPT.format(batches=WALK_BATCHES, repeats=REPEATS)
     commits = (*WALK_COMMITS, None)
-    found = [_run_at(c, script) for _ in range(2) for c in commits]
+    found = [run_at(c, script) for _ in range(2) for c in commits]
     runs = [r for r in found if r is not None]
     if len(runs) < len(found):
         return None

@@ -8,7 +8,11 @@ Prints, side by side in one run:
    (learn.config.DEFAULT_OPI, the post-decision Q; target < 2 s each), side by side, and the
    baseline's loop on two BLAS threads against train's one (ratio, and whether S is equal);
 3. 100x the default data (blocks replicated with jitter, about 5,300 blocks): training time
-   and peak memory (target < 60 s, < 2 GB).
+   and peak memory (target < 60 s, < 2 GB);
+4. the greedy step (`greedy_actions`) and both trainings at GREEDY_BASELINE's src (the NumPy
+   face enumeration) and at this tree's (the compiled kernel), each in its own process, twice
+   alternating, best of the runs: times, their ratios, and the largest difference of the
+   greedy actions.
 Usage: python benchmarks/bench_opi.py [--skip-materialised]
 """
 
@@ -16,8 +20,10 @@ from __future__ import annotations
 
 import resource
 import sys
+import tempfile
 import time
 import tracemalloc
+from pathlib import Path
 
 import cvxpy as cp
 import numpy as np
@@ -38,6 +44,43 @@ from elsa_hitl.learn.opi.evaluation import fresh_evaluation_problems
 from elsa_hitl.learn.opi.loop import policy_iteration
 from elsa_hitl.learn.transitions import TransitionSet, load_transition_set
 from elsa_hitl.paths import data_dir
+
+sys.path.insert(0, str(Path(__file__).resolve().parent))
+from bench_environment import run_at
+
+GREEDY_BASELINE = "14162d0"
+"""The last commit whose greedy step was NumPy's stacked products over all 27 faces."""
+GREEDY_SIZES = (1, 52 * 55, 200 * 55)
+"""States per greedy call: one recommendation, a 52-block and a 200-block training set."""
+_GREEDY_SCRIPT = """
+import time
+from pathlib import Path
+import numpy as np
+from elsa_hitl.learn.config import DEFAULT_OPI, OPIConfig
+from elsa_hitl.learn.opi import greedy_actions, train
+from elsa_hitl.learn.transitions import load_transition_set
+out = []
+rng = np.random.default_rng(0)
+S = rng.normal(size=(10, 10))
+S = S @ S.T + 0.1 * np.eye(10)
+for m in {sizes}:
+    s = rng.normal(size=(m, 6)) * 3
+    lo, hi = -rng.uniform(0.1, 2, (m, 3)), rng.uniform(0.1, 2, (m, 3))
+    greedy_actions(S, s, lo, hi, OPIConfig())
+    n = max(5, 20000 // m)
+    t0 = time.perf_counter()
+    for _ in range(n):
+        a = greedy_actions(S, s, lo, hi, OPIConfig())
+    out.append((time.perf_counter() - t0) / n)
+    np.save("{tmp}/greedy_%d.npy" % m, a)
+data = load_transition_set(Path("{transitions}"))
+for config in (OPIConfig(), DEFAULT_OPI):
+    train(data, config)
+    t0 = time.perf_counter()
+    train(data, config)
+    out.append(time.perf_counter() - t0)
+print(*out)
+"""
 
 
 def materialised_step(
@@ -163,6 +206,42 @@ def main() -> None:
         f"peak traced memory {peak / 2**20:.0f} MiB, "
         f"process max RSS {rss:.0f} MiB (target < 2 GB)"
     )
+
+    greedy_side_by_side()
+
+
+def greedy_side_by_side() -> None:
+    """Part 4 of the module docstring."""
+    names = [f"greedy, {m:,} states" for m in GREEDY_SIZES] + [
+        "baseline training",
+        "default training",
+    ]
+    best: dict[str | None, list[float]] = {}
+    actions: dict[str | None, list[np.ndarray]] = {}
+    with tempfile.TemporaryDirectory() as tmp:
+        for _ in range(2):
+            for commit in (GREEDY_BASELINE, None):
+                here = Path(tmp) / str(commit)
+                here.mkdir(exist_ok=True)
+                script = _GREEDY_SCRIPT.format(
+                    sizes=GREEDY_SIZES, tmp=here, transitions=data_dir() / "transitions"
+                )
+                found = run_at(commit, script)
+                if found is None:
+                    print("greedy step side by side: needs git and the baseline commit")
+                    return
+                seen = best.get(commit, found)
+                best[commit] = [min(a, b) for a, b in zip(seen, found, strict=True)]
+                actions[commit] = [np.load(here / f"greedy_{m}.npy") for m in GREEDY_SIZES]
+    print(f"greedy step and training, {GREEDY_BASELINE} (NumPy) vs this tree (compiled):")
+    for i, name in enumerate(names):
+        old, new = best[GREEDY_BASELINE][i], best[None][i]
+        print(f"  {name:28s} {old * 1e3:9.3f} ms -> {new * 1e3:9.3f} ms  ({old / new:5.1f}x)")
+    diff = max(
+        float(np.max(np.abs(a - b)))
+        for a, b in zip(actions[GREEDY_BASELINE], actions[None], strict=True)
+    )
+    print(f"  largest difference of the greedy actions: {diff:.1e} (normalised units)")
 
 
 if __name__ == "__main__":

@@ -3,7 +3,8 @@
 pi(s) = argmin_a Q(s, a) = argmin_a  a^T S_aa a + 2 a^T (S_as s + S_a1)  over the state's own
 box lo <= a <= hi, lo = p_min - p, hi = p_max - p for the block parameters p (Eq. 5.4), in
 normalised units. The problem is a convex 3-D QP (S_aa > 0 by Eq. 5.14), solved exactly for
-all states at once by enumerating the 27 faces of the box (design decision 5).
+every state by enumerating the 27 faces of the box (design decision 5), in compiled scalar
+code (`box_qp_kernel`).
 """
 
 from __future__ import annotations
@@ -20,27 +21,8 @@ from elsa_hitl.learn.transitions import TransitionSet
 
 FloatArray = NDArray[np.float64]
 
-_FACES = np.array(list(itertools.product((0, 1, 2), repeat=3)))
+_FACES = np.array(list(itertools.product((0, 1, 2), repeat=3)), dtype=np.int64)
 """The 27 faces of a 3-D box: per coordinate 0 free, 1 at the lower, 2 at the upper bound."""
-_FREE_SETS, _FACE_SET = np.unique(_FACES == 0, axis=0, return_inverse=True)
-"""The 8 sets of free coordinates, and the set of each face (faces differ in where the fixed
-coordinates sit, not in the map of the free ones)."""
-_AT_LOWER = (_FACES == 1).astype(float)[:, :, None]
-_AT_UPPER = (_FACES == 2).astype(float)[:, :, None]
-"""(27, 3, 1): which coordinates each face fixes at the lower / the upper bound."""
-
-
-def _face_maps(Saa: FloatArray) -> FloatArray:
-    """Per face f, M_f (d, d) = -E_F S_FF^-1 E_F^T for its free coordinates F, so that the
-    face's stationary point is a = a_fix + M_f (lin + S_aa a_fix); shape (27, d, d). One
-    inverse per set of free coordinates (7 of them; none for the vertices)."""
-    d = Saa.shape[0]
-    maps = np.zeros((len(_FREE_SETS), d, d))
-    for k, mask in enumerate(_FREE_SETS):
-        free = np.flatnonzero(mask)
-        if free.size:
-            maps[k][np.ix_(free, free)] = -np.linalg.inv(Saa[np.ix_(free, free)])
-    return maps[_FACE_SET.ravel()]
 
 
 def greedy_actions(
@@ -49,7 +31,6 @@ def greedy_actions(
     lo: FloatArray,
     hi: FloatArray,
     config: OPIConfig,
-    chunk: int = 20_000,
 ) -> FloatArray:
     """Exact minimiser of Q(s, .) over the box [lo, hi] for every state (Eq. 5.15).
 
@@ -57,30 +38,35 @@ def greedy_actions(
     (normalised; `greedy_updates` maps post-decision coordinates) -> (m, 3). Enumerates the 27
     faces of the box (each coordinate free, at its lower or at its upper bound); on each
     face the free coordinates solve the restricted stationarity equations; the best feasible
-    candidate is the global minimum of this convex problem (S_aa > 0). States are processed
-    `chunk` at a time, all faces at once.
+    candidate (the interior one whenever it is inside) is the global minimum of this convex
+    problem (S_aa > 0). Compiled, state by state in scalar code: `box_qp_kernel.box_qp`.
     """
+    from elsa_hitl.learn.opi.box_qp_kernel import box_qp
+
     bias, ss, aa = mu_layout(config)
-    Saa = S[aa, aa]
     if config.n_actions != _FACES.shape[1]:
         raise ValueError(f"greedy_actions handles 3 actions, not {config.n_actions}")
-    maps = _face_maps(Saa)
-    out = np.empty((s_tilde.shape[0], config.n_actions))
-    for start in range(0, s_tilde.shape[0], chunk):
-        part = slice(start, start + chunk)
-        # states along the last axis: (faces, coordinates, states)
-        lin = S[aa, ss] @ s_tilde[part].T  # S_as s + S_a1, (3, m)
-        if bias is not None:
-            lin = lin + S[aa, bias][:, None]
-        low, high = lo[part].T, hi[part].T
-        a_fix = _AT_LOWER * low[None] + _AT_UPPER * high[None]  # (27, 3, m)
-        a = a_fix + maps @ (lin[None] + Saa @ a_fix)
-        tol = 1e-12 * (1.0 + np.abs(low) + np.abs(high))
-        inside = ((a >= low - tol) & (a <= high + tol)).all(axis=1)  # (27, m)
-        value = ((Saa @ a + 2.0 * lin[None]) * a).sum(axis=1)  # Q minus a constant
-        best = np.argmin(np.where(inside, value, np.inf), axis=0)  # all-free face first:
-        out[part] = a[best, :, np.arange(a.shape[2])]  # ties keep the interior point
-    return np.clip(out, lo, hi)
+    m = s_tilde.shape[0]
+    if s_tilde.shape != (m, ss.stop - ss.start) or lo.shape != (m, 3) or hi.shape != (m, 3):
+        raise ValueError(
+            f"greedy_actions: states {s_tilde.shape}, boxes {lo.shape} and {hi.shape} do not "
+            f"fit {m} states of {ss.stop - ss.start} features and 3 actions"
+        )
+    Saa = np.ascontiguousarray(S[aa, aa], dtype=np.float64)
+    out = np.empty((m, config.n_actions))
+    box_qp(
+        Saa,
+        np.ascontiguousarray(S[aa, ss], dtype=np.float64),
+        np.ascontiguousarray(S[aa, bias], dtype=np.float64)
+        if bias is not None
+        else np.zeros(config.n_actions),
+        np.ascontiguousarray(s_tilde, dtype=np.float64),
+        np.ascontiguousarray(lo, dtype=np.float64),
+        np.ascontiguousarray(hi, dtype=np.float64),
+        _FACES,
+        out,
+    )
+    return out
 
 
 def action_box(

@@ -150,3 +150,16 @@ def test_greedy_actions_without_states_or_features_and_with_bad_shapes():
     S0[aa, 0] = S0[0, aa] = [1.0, -1.0, 0.5]
     a = greedy_actions(S0, np.empty((1, 0)), -np.ones((1, 3)), np.ones((1, 3)), cfg0)
     assert np.allclose(a, [[-0.5, 0.5, -0.25]])
+
+
+def test_a_singular_action_block_is_refused_and_nan_is_not_clipped_away():
+    cfg = OPIConfig()
+    S = np.zeros((10, 10))
+    S[7:, 7:] = np.diag([1.0, 0.0, 1.0])  # S_aa singular: the face freeing a_2 has no solution
+    with pytest.raises(np.linalg.LinAlgError, match="singular principal block"):
+        greedy_actions(S, np.zeros((1, 6)), -np.ones((1, 3)), np.ones((1, 3)), cfg)
+    S = random_S(np.random.default_rng(2))
+    s = np.zeros((2, 6))
+    s[1, 0] = np.nan
+    a = greedy_actions(S, s, -np.ones((2, 3)), np.ones((2, 3)), cfg)
+    assert np.all(np.isfinite(a[0])) and np.all(np.isnan(a[1]))

@@ -12,8 +12,10 @@ the all-free face's point, the unconstrained minimiser, is the answer when it li
 box (to 1e-12 (1 + |lo| + |hi|) per coordinate); otherwise, of the candidates inside the box,
 the one with the smallest q is the global minimiser of this convex problem (S_aa > 0, Eq.
 5.14), the earliest face on a tie; with no candidate inside (an S_aa that is not positive
-definite) the all-free face's point is taken; the result is clipped to the box. The maps are
-computed by the kernel too (`face_maps`, Gauss-Jordan elimination of each S_FF).
+definite) the all-free face's point is taken; the result is clipped to the box (NaN stays
+NaN). The maps are computed by the kernel too (`face_maps`, Gauss-Jordan elimination of each
+S_FF); an exactly singular S_FF is reported, and `greedy_actions` raises LinAlgError as
+NumPy's inverse did.
 
 Every sum runs over its terms in index order in scalar double precision (numba does not
 fuse multiply-adds unless asked to), so the numbers do not depend on a BLAS kernel. The
@@ -31,11 +33,12 @@ import numpy as np
 
 
 @numba.njit(cache=True, nogil=True)
-def face_maps(Saa: Any, faces: Any, maps: Any) -> None:  # pragma: no cover (compiled)
+def face_maps(Saa: Any, faces: Any, maps: Any) -> bool:  # pragma: no cover (compiled)
     """Write M_f = -E_F S_FF^-1 E_F^T of every face f into maps (27, 3, 3), zero outside its
     free coordinates F (faces (27, 3): 0 marks a free coordinate). S_FF^-1 by Gauss-Jordan
-    elimination with partial pivoting (at most 3 x 3); a singular S_FF gives infinities or
-    NaNs, whose candidates then fail the inside test."""
+    elimination with partial pivoting (at most 3 x 3). Returns False, leaving maps
+    incomplete, when a pivot is exactly zero (a singular S_FF, where LAPACK's inverse fails
+    too)."""
     for f in range(faces.shape[0]):
         free = np.empty(3, dtype=np.int64)
         k = 0
@@ -57,6 +60,8 @@ def face_maps(Saa: Any, faces: Any, maps: Any) -> None:  # pragma: no cover (com
                 for q in range(2 * k):
                     aug[c, q], aug[piv, q] = aug[piv, q], aug[c, q]
             d = aug[c, c]
+            if d == 0.0:
+                return False
             for q in range(2 * k):
                 aug[c, q] = aug[c, q] / d
             for p in range(k):
@@ -70,6 +75,7 @@ def face_maps(Saa: Any, faces: Any, maps: Any) -> None:  # pragma: no cover (com
         for p in range(k):
             for q in range(k):
                 maps[f, free[p], free[q]] = -aug[p, k + q]
+    return True
 
 
 @numba.njit(cache=True, nogil=True)
@@ -82,8 +88,9 @@ def box_qp(
     hi: Any,
     faces: Any,
     out: Any,
-) -> None:  # pragma: no cover (compiled; tested through greedy_actions)
-    """Write the minimiser of q over [lo_j, hi_j] of every state j into out (m, 3).
+) -> bool:  # pragma: no cover (compiled; tested through greedy_actions)
+    """Write the minimiser of q over [lo_j, hi_j] of every state j into out (m, 3); False
+    (out untouched) when a principal block S_FF is singular (`face_maps`).
 
     Saa (3, 3) the action block of S, Sas (3, n) its action-state block, bias (3,) S_a1 (zeros
     without a bias), s (m, n) the states' parts of mu, lo and hi (m, 3) their boxes, faces
@@ -92,7 +99,8 @@ def box_qp(
     n = s.shape[1]
     n_faces = faces.shape[0]
     maps = np.empty((n_faces, 3, 3))
-    face_maps(Saa, faces, maps)
+    if not face_maps(Saa, faces, maps):
+        return False
     lin = np.empty(3)
     fix = np.empty(3)
     r = np.empty(3)
@@ -135,5 +143,11 @@ def box_qp(
                 best = value
                 for i in range(3):
                     best_a[i] = a[i]
-        for i in range(3):
-            out[j, i] = min(max(best_a[i], lo[j, i]), hi[j, i])
+        for i in range(3):  # np.clip's order; a NaN stays NaN
+            x = best_a[i]
+            if x < lo[j, i]:
+                x = lo[j, i]
+            if x > hi[j, i]:
+                x = hi[j, i]
+            out[j, i] = x
+    return True

@@ -54,7 +54,7 @@ def greedy_actions(
         )
     Saa = np.ascontiguousarray(S[aa, aa], dtype=np.float64)
     out = np.empty((m, config.n_actions))
-    box_qp(
+    solved = box_qp(
         Saa,
         np.ascontiguousarray(S[aa, ss], dtype=np.float64),
         np.ascontiguousarray(S[aa, bias], dtype=np.float64)
@@ -66,6 +66,12 @@ def greedy_actions(
         _FACES,
         out,
     )
+    if not solved:
+        raise np.linalg.LinAlgError(
+            f"greedy_actions: the action block S_aa {Saa.tolist()} has a singular principal "
+            "block, so a face of the box has no stationary point (S_aa must be positive "
+            "definite, Eq. 5.14)"
+        )
     return out
 
 

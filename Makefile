@@ -4,6 +4,19 @@ PYTHON ?= python3.11
 VENV := .venv
 BIN := $(VENV)/bin
 STAMP := $(VENV)/.installed
+# uv installs the pinned wheels of requirements.lock in parallel (12 s against pip's 116 s in a
+# fresh venv without a cache, the same packages); --native-tls: the system's certificates, as
+# pip uses them. uv does not read pip's configuration: behind a package mirror set in pip.conf,
+# `make INSTALLER=pip all` installs the same pins with pip.
+UV := uv==0.13.15
+INSTALLER ?= uv
+ifeq ($(INSTALLER),pip)
+INSTALL_TOOLS := "pip>=24"
+PIP_INSTALL := $(BIN)/python -m pip install --quiet
+else
+INSTALL_TOOLS := "pip>=24" "$(UV)"
+PIP_INSTALL := $(BIN)/uv pip install --quiet --native-tls --python $(BIN)/python
+endif
 
 .PHONY: help all install repro book test lint format bench check-book clean
 
@@ -15,9 +28,9 @@ all: repro  ## install, then run the whole DAG to the rendered book
 $(STAMP): requirements.lock pyproject.toml
 	@command -v $(PYTHON) >/dev/null || { echo "need $(PYTHON) on PATH (or: make PYTHON=/path/to/python3.11)"; exit 1; }
 	test -x $(BIN)/python || $(PYTHON) -m venv $(VENV)
-	$(BIN)/python -m pip install --quiet --upgrade "pip>=24"
-	$(BIN)/python -m pip install --quiet -r requirements.lock
-	$(BIN)/python -m pip install --quiet --no-deps -e .
+	$(BIN)/python -m pip install --quiet --upgrade $(INSTALL_TOOLS)
+	$(PIP_INSTALL) -r requirements.lock
+	$(PIP_INSTALL) --no-deps -e .
 	$(BIN)/python -m ipykernel install --sys-prefix --name python3 --display-name "Python 3 (elsa-hitl)" >/dev/null
 	touch $(STAMP)
 
@@ -53,6 +66,7 @@ bench: $(STAMP)  ## every benchmark in benchmarks/ (prints its figures)
 	PATH="$(CURDIR)/$(BIN):$$PATH" $(BIN)/python benchmarks/bench_validate.py
 	PATH="$(CURDIR)/$(BIN):$$PATH" $(BIN)/python benchmarks/bench_ablation.py
 	PATH="$(CURDIR)/$(BIN):$$PATH" $(BIN)/python benchmarks/bench_closed_loop.py
+	PATH="$(CURDIR)/$(BIN):$$PATH" $(BIN)/python benchmarks/bench_deployment.py
 	PATH="$(CURDIR)/$(BIN):$$PATH" $(BIN)/python benchmarks/bench_repro.py
 	PATH="$(CURDIR)/$(BIN):$$PATH" $(BIN)/python benchmarks/bench_stage_overhead.py
 

@@ -27,9 +27,9 @@ from elsa_hitl.evaluation.calibration import (
     trust_region,
     walk_protocol,
 )
-from elsa_hitl.evaluation.episodes import ENV_STREAM, STRATEGY_STREAM, stream
-from elsa_hitl.evaluation.strategies import STRATEGIES
+from elsa_hitl.evaluation.episodes import ENV_STREAM, EpisodeSpec, strategy_stream, stream
 from elsa_hitl.evaluation.strategies.opi import OPIStrategy, OPIStrategySettings
+from elsa_hitl.evaluation.study import ClosedLoopSettings, deployment_settings
 from elsa_hitl.learn.config import DEFAULT_OPI
 from elsa_hitl.learn.opi import Normalisers
 from elsa_hitl.sim.truth import RewardConfig, TruthScales
@@ -273,7 +273,9 @@ def test_protocol_is_the_deployment_studys_default_opi_exploration(fake_run):
     truths, settings, walk, keys, walked = fake_run
     m, seed = keys[1]
     settings_opi = OPIStrategySettings(settings.exploration, 3, DEFAULT_OPI)
-    rng = stream(settings.seed, STRATEGY_STREAM, m, seed, STRATEGIES.index("default_opi"))
+    # the stream the deployment study's default_opi episode of (m, seed) draws from
+    deployment = deployment_settings(ClosedLoopSettings()).strategies
+    rng = strategy_stream(settings.seed, EpisodeSpec(m, seed, "default_opi"), deployment)
     strategy = OPIStrategy(rng, settings_opi, name="default_opi")
     previous = np.full((1, 3), np.nan)
     for b in range(settings.exploration):

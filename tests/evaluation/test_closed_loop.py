@@ -2,6 +2,8 @@
 
 from __future__ import annotations
 
+import dataclasses
+
 import numpy as np
 import pandas as pd
 import pytest
@@ -141,6 +143,49 @@ def test_same_streams_for_every_strategy_and_grouping_independence() -> None:
     alone = _run(["gp_bo"], budget=8)
     assert np.array_equal(together[1].regret, alone[0].regret)
     assert np.array_equal(together[1].walked, alone[0].walked)
+
+
+def test_shared_protocol_walks_the_exploration_once_with_the_same_blocks() -> None:
+    """With shared_protocol the OPI strategies of one (member, seed) explore the same
+    schedule; the runner walks each of those blocks once and hands it to both, and every
+    episode is the one it would be alone; without it nothing is shared."""
+    walk = fake_walk(TRUTH)
+    calls: list[int] = []
+    seen: list[list[FakeBlock]] = []
+
+    def counting(members, parameters, rngs, previous, block):  # type: ignore[no-untyped-def]
+        calls.append(len(parameters))
+        out = walk(members, parameters, rngs, previous, block)
+        seen.append(out)
+        return out
+
+    shared = dataclasses.replace(
+        FAST,
+        thesis_opi=OPIStrategySettings(8, 0),
+        default_opi=OPIStrategySettings(8, 3, DEFAULT_OPI),
+        shared_protocol=True,
+    )
+    names = ["thesis_opi", "default_opi", "gp_bo"]
+    specs = [EpisodeSpec(0, s, n) for s in range(2) for n in names]
+    together = run_episodes(specs, [None], [TRUTH], counting, None, 12, 7, shared)
+    for s in range(2):
+        thesis, default, gp = together[3 * s : 3 * s + 3]
+        np.testing.assert_array_equal(thesis.walked[:8], default.walked[:8])
+        assert not np.array_equal(gp.walked[:8], thesis.walked[:8])
+        assert not np.array_equal(thesis.walked[8:], default.walked[8:])  # then they differ
+    assert calls[:8] == [4] * 8  # 2 seeds x (one shared exploration block + GP-BO's)
+    assert calls[8:] == [6] * 4  # then every episode its own block
+    # the two seeds' schedules are their own
+    assert not np.array_equal(together[0].walked[:8], together[3].walked[:8])
+    for spec, res in zip(specs, together, strict=True):
+        alone = run_episodes([spec], [None], [TRUTH], walk, None, 12, 7, shared)[0]
+        np.testing.assert_array_equal(alone.walked, res.walked)
+        np.testing.assert_array_equal(alone.regret, res.regret)
+    calls.clear()
+    own = dataclasses.replace(shared, shared_protocol=False)
+    apart = run_episodes(specs[:2], [None], [TRUTH], counting, None, 12, 7, own)
+    assert calls == [1] + [2] * 11  # both protocols start at mid-box: that block is shared
+    assert not np.array_equal(apart[0].walked[:8], apart[1].walked[:8])
 
 
 def test_thesis_opi_explores_the_protocol_then_acts_greedily() -> None:

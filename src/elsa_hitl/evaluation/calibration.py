@@ -77,8 +77,14 @@ from tqdm import tqdm
 from elsa_hitl.clinic.calibration import IntervalCalibration, inflate, trust_region
 from elsa_hitl.clinic.ensemble import Coverage, fit_ensemble, predicted_reward, reward_models
 from elsa_hitl.device import TUNED_PARAMETERS, ParameterBounds
-from elsa_hitl.evaluation.episodes import ENV_STREAM, STRATEGY_STREAM, WalkBatch, stream
-from elsa_hitl.evaluation.strategies import STRATEGIES, MeasuredBlock
+from elsa_hitl.evaluation.episodes import (
+    ENV_STREAM,
+    EpisodeSpec,
+    WalkBatch,
+    strategy_stream,
+    stream,
+)
+from elsa_hitl.evaluation.strategies import MeasuredBlock, StrategySettings
 from elsa_hitl.evaluation.strategies.base import mid_box
 from elsa_hitl.evaluation.strategies.opi import trainable, transition_set
 from elsa_hitl.learn.config import DEFAULT_OPI, OPIConfig
@@ -330,12 +336,15 @@ def grid_diagnostics(
 
 
 def protocol_schedule(member_index: int, seed: int, settings: CalibrationSettings) -> FloatArray:
-    """The `default_opi` strategy's exploration schedule in the deployment study for (member,
-    seed): `exploration` random protocol updates from the mid-box setting, (K, 3), drawn
-    from its strategy stream as `strategies.opi.OPIStrategy` draws them."""
+    """The OPI strategies' exploration schedule in the deployment study for (member, seed):
+    `exploration` random protocol updates from the mid-box setting, (K, 3), drawn from the
+    stream the `default_opi` episode draws from there (the shared protocol stream,
+    `episodes.strategy_stream`) as `strategies.opi.OPIStrategy` draws them."""
     bounds = settings.config.bounds
-    rng = stream(
-        settings.seed, STRATEGY_STREAM, member_index, seed, STRATEGIES.index("default_opi")
+    rng = strategy_stream(
+        settings.seed,
+        EpisodeSpec(member_index, seed, "default_opi"),
+        StrategySettings(shared_protocol=True),
     )
     initial = tuple(float(x) for x in mid_box(bounds))
     return random_schedule(

@@ -8,6 +8,9 @@ every strategy) comes from numpy SeedSequences keyed by integers only:
 - the environment's noise of block b: SeedSequence(root, spawn_key=(0, member, seed, b)),
   the same for every strategy (common random numbers: paired comparisons);
 - the strategy's own draws: SeedSequence(root, spawn_key=(1, member, seed, strategy index));
+  with `StrategySettings.shared_protocol` (the deployment study) the OPI strategies instead
+  draw their exploration protocol from (4, member, seed), the same for all of them, so they
+  learn from the same walked blocks (each walked once);
 - the dataset-size study: (2, member, seed) for its protocol, (3, member, seed, K, j) for the
   environment of deployed block j after training on K blocks.
 
@@ -30,12 +33,14 @@ from elsa_hitl.evaluation.episodes import (
     DATASET_STREAM,
     DEPLOY_STREAM,
     ENV_STREAM,
+    PROTOCOL_STREAM,
     STRATEGY_STREAM,
     EpisodeResult,
     EpisodeSpec,
     WalkBatch,
     episode_tables,
     run_episodes,
+    strategy_stream,
     stream,
 )
 from elsa_hitl.evaluation.metrics import (
@@ -59,6 +64,7 @@ __all__ = [
     "DEPLOY_STREAM",
     "ENV_STREAM",
     "LABELS",
+    "PROTOCOL_STREAM",
     "STRATEGY_STREAM",
     "EpisodeResult",
     "EpisodeSpec",
@@ -75,6 +81,7 @@ __all__ = [
     "per_participant",
     "regret_of",
     "run_episodes",
+    "strategy_stream",
     "stream",
     "summarise",
     "values_at",

@@ -25,6 +25,7 @@ from elsa_hitl.evaluation.metrics import (
     values_at,
 )
 from elsa_hitl.evaluation.strategies import (
+    OPI_STRATEGIES,
     STRATEGIES,
     MeasuredBlock,
     Strategy,
@@ -33,7 +34,7 @@ from elsa_hitl.evaluation.strategies import (
 )
 from elsa_hitl.evaluation.strategies.opi import OPIStrategy
 
-ENV_STREAM, STRATEGY_STREAM, DATASET_STREAM, DEPLOY_STREAM = 0, 1, 2, 3
+ENV_STREAM, STRATEGY_STREAM, DATASET_STREAM, DEPLOY_STREAM, PROTOCOL_STREAM = 0, 1, 2, 3, 4
 """First spawn-key entry of each family of random streams."""
 
 WalkBatch = Callable[
@@ -172,6 +173,19 @@ def run_episodes(
     return [results[e] for e in range(len(specs))]
 
 
+def strategy_stream(
+    root_seed: int, spec: EpisodeSpec, settings: StrategySettings
+) -> np.random.Generator:
+    """The generator an episode's strategy draws from: its own stream (STRATEGY_STREAM,
+    member, seed, strategy index), or, with `settings.shared_protocol`, for an OPI strategy
+    (whose only draws are its exploration schedule) the protocol stream (PROTOCOL_STREAM,
+    member, seed) that every OPI strategy of the same (member, seed) shares."""
+    if settings.shared_protocol and spec.strategy in OPI_STRATEGIES:
+        return stream(root_seed, PROTOCOL_STREAM, spec.member_index, spec.seed)
+    key = (spec.member_index, spec.seed, STRATEGIES.index(spec.strategy))
+    return stream(root_seed, STRATEGY_STREAM, *key)
+
+
 def _make_strategies(
     specs: Sequence[EpisodeSpec],
     truths: Sequence[Truth],
@@ -179,14 +193,14 @@ def _make_strategies(
     root_seed: int,
     settings: StrategySettings,
 ) -> list[Strategy]:
-    """One strategy per episode, each on its own stream (the oracle is told p*)."""
+    """One strategy per episode, each on its stream (`strategy_stream`; the oracle is told
+    p*)."""
     strategies: list[Strategy] = []
     for sp in specs:
-        key = (sp.member_index, sp.seed, STRATEGIES.index(sp.strategy))
         strategies.append(
             make_strategy(
                 sp.strategy,
-                stream(root_seed, STRATEGY_STREAM, *key),
+                strategy_stream(root_seed, sp, settings),
                 reward,
                 truths[sp.member_index].p_star if sp.strategy == "oracle" else None,
                 settings,
@@ -204,7 +218,11 @@ def _run_lockstep(
     root_seed: int,
 ) -> tuple[FloatArray, FloatArray]:
     """(walked, recommended), each (episodes, budget, 3): every block proposed by every
-    strategy, walked in one batch over the episodes that observe, then recommended."""
+    strategy, walked in one batch over the episodes that observe, then recommended.
+
+    Episodes of one (member, seed) that propose the same parameters after the same previous
+    block walk the same block (the same environment stream, the same inputs: see
+    `_distinct_walks`); it is walked once and every one of them observes it."""
     n = len(specs)
     walked = np.empty((n, budget, 3))
     recommended = np.empty((n, budget, 3))
@@ -214,22 +232,52 @@ def _run_lockstep(
         for e, st in enumerate(strategies):
             walked[e, b] = st.propose()
         if active:
+            first, of = _distinct_walks(specs, active, walked[:, b], previous)
             blocks = walk_batch(
-                [members[specs[e].member_index] for e in active],
-                walked[active, b],
+                [members[specs[e].member_index] for e in first],
+                walked[first, b],
                 [
                     stream(root_seed, ENV_STREAM, specs[e].member_index, specs[e].seed, b)
-                    for e in active
+                    for e in first
                 ],
-                previous[active],
+                previous[first],
                 b,
             )
-            for e, block in zip(active, blocks, strict=True):
-                strategies[e].observe(block)
+            for e, j in zip(active, of, strict=True):
+                strategies[e].observe(blocks[j])
             previous[active] = walked[active, b]
         for e, st in enumerate(strategies):
             recommended[e, b] = st.recommend()
     return walked, recommended
+
+
+def _distinct_walks(
+    specs: Sequence[EpisodeSpec],
+    active: Sequence[int],
+    proposed: FloatArray,
+    previous: FloatArray,
+) -> tuple[list[int], list[int]]:
+    """(first, of): the episodes among `active` whose block this step is walked (the first of
+    each group with the same member, seed, proposed parameters (episodes, 3) and previous
+    parameters, compared bit for bit, NaN rows equal), and for every active episode the
+    position in `first` of the block it observes. A block is a function of those inputs
+    alone (its environment stream is keyed by member, seed and block; batching never changes
+    a block), so the groups' blocks are identical."""
+    first: list[int] = []
+    of: list[int] = []
+    seen: dict[tuple[int, int, bytes, bytes], int] = {}
+    for e in active:
+        key = (
+            specs[e].member_index,
+            specs[e].seed,
+            np.ascontiguousarray(proposed[e]).tobytes(),
+            np.ascontiguousarray(previous[e]).tobytes(),
+        )
+        if key not in seen:
+            seen[key] = len(first)
+            first.append(e)
+        of.append(seen[key])
+    return first, of
 
 
 def _score_member(

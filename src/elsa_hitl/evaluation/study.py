@@ -191,8 +191,9 @@ def settings_from_params(
 
 def deployment_settings(settings: ClosedLoopSettings) -> ClosedLoopSettings:
     """The deployment study's settings: budget = deployment_exploration + deployment_blocks,
-    both OPI strategies (thesis and default) explore `deployment_exploration` protocol blocks
-    first (the thesis OPI then deploys its one model, the default retrains as before)."""
+    both OPI strategies (thesis and default) explore the same `deployment_exploration`
+    protocol blocks first (`StrategySettings.shared_protocol`: one data set, walked once; the
+    thesis OPI then deploys its one model, the default retrains as before)."""
     k = settings.deployment_exploration
     if k < 3 or settings.deployment_blocks < 1:
         raise ValueError(
@@ -204,6 +205,7 @@ def deployment_settings(settings: ClosedLoopSettings) -> ClosedLoopSettings:
         s,
         thesis_opi=dataclasses.replace(s.thesis_opi, exploration=k),
         default_opi=dataclasses.replace(s.default_opi, exploration=k),
+        shared_protocol=True,
     )
     return dataclasses.replace(
         settings, budget=k + settings.deployment_blocks, strategies=strategies

@@ -68,6 +68,11 @@ class StrategySettings:
     """OPI with the project's default configuration (`learn.config.DEFAULT_OPI`, which the
     default_opi stage trains): `exploration` protocol blocks, then retrained on every block
     so far each `every` blocks."""
+    shared_protocol: bool = False
+    """True: the OPI strategies of one (participant, seed) explore with the same random
+    protocol (the protocol stream, `episodes.strategy_stream`), so they learn from the same
+    exploration blocks, walked once (the deployment study: one data set, two learners);
+    False: each strategy draws its own."""
 
 
 def make_strategy(

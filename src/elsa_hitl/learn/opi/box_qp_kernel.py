@@ -19,9 +19,10 @@ NumPy's inverse did.
 
 Every sum runs over its terms in index order in scalar double precision (numba does not
 fuse multiply-adds unless asked to), so the numbers do not depend on a BLAS kernel. The
-NumPy formulation this replaces (stacked 3 x 3 products over 27 x 3 x m arrays) costs about
-4x more for a training set and 0.1 ms of call overhead for a single state
-(benchmarks/bench_opi.py); the two agree to a few ulps (tests/learn/opi/test_improvement.py).
+NumPy formulation this replaces (stacked 3 x 3 products over 27 x 3 x m arrays) cost 4.7x
+more for 2,860 states, 5.3x for 11,000, and 0.2 ms of call overhead for a single state (15x;
+benchmarks/bench_opi.py part 4); the two agree to a few ulps
+(tests/learn/opi/test_improvement.py).
 """
 
 from __future__ import annotations

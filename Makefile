@@ -4,10 +4,14 @@ PYTHON ?= python3.11
 VENV := .venv
 BIN := $(VENV)/bin
 STAMP := $(VENV)/.installed
-# uv installs the pinned wheels of requirements.lock in parallel (12 s against pip's 116 s in a
-# fresh venv without a cache, the same packages); --native-tls: the system's certificates, as
-# pip uses them. uv does not read pip's configuration: behind a package mirror set in pip.conf,
-# `make INSTALLER=pip all` installs the same pins with pip.
+# uv installs the pinned wheels of requirements.lock in parallel (25 s, bytecode included,
+# against pip's 116 s in a fresh venv without a cache, the same wheels); --native-tls: the system's certificates, as
+# pip uses them. --compile-bytecode, as pip does: without it the stage that first imports a
+# module compiles it, and in such a process the constrained layout of Figure 5.1 came out
+# different in the last bits (seen: one SVG clip id, a hash of the clip box, renamed), so an
+# executed notebook no longer matched the committed dvc.lock. uv does not read pip's
+# configuration: behind a package mirror set in pip.conf, `make INSTALLER=pip all` installs the
+# same pins with pip.
 UV := uv==0.13.15
 INSTALLER ?= uv
 ifeq ($(INSTALLER),pip)
@@ -15,7 +19,7 @@ INSTALL_TOOLS := "pip>=24"
 PIP_INSTALL := $(BIN)/python -m pip install --quiet
 else
 INSTALL_TOOLS := "pip>=24" "$(UV)"
-PIP_INSTALL := $(BIN)/uv pip install --quiet --native-tls --python $(BIN)/python
+PIP_INSTALL := $(BIN)/uv pip install --quiet --native-tls --compile-bytecode --python $(BIN)/python
 endif
 
 .PHONY: help all install repro book test lint format bench check-book clean

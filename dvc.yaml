@@ -554,7 +554,7 @@ stages:
       - data/metrics/participants/${key}.json:
           cache: false
   book:
-    cmd: jupyter-book build book --warningiserror --keep-going --quiet
+    cmd: jupyter-book build book --warningiserror --keep-going --quiet && rm -f book/_build/html/.buildinfo
     deps:
     - book/_config.yml
     - book/_toc.yml

@@ -21,8 +21,9 @@ Prints, side by side in one run, blocks per second of
   this tree to each;
 * seconds per block of the environment `walk_many` (simulation + feature extraction, what
   the closed-loop study pays per walked block) at the study's batches (WALK_BATCHES) of
-  KERNEL_BASELINE, SWING_BASELINE, FILTER_BASELINE, WINDOWS_BASELINE and this tree, the same
-  way, in alternation.
+  KERNEL_BASELINE, SWING_BASELINE, FILTER_BASELINE, WINDOWS_BASELINE, TABLES_BASELINE (the
+  last commit whose environment made each walked block's telemetry table, raw session and
+  cycles table) and this tree, the same way, in alternation.
 Usage: python benchmarks/bench_environment.py [batch] [old_blocks]
 """
 
@@ -49,6 +50,7 @@ KERNEL_BASELINE = "e1b23a3"
 SWING_BASELINE = "c0b8373"
 FILTER_BASELINE = "ce09126"
 WINDOWS_BASELINE = "29bc2ce"
+TABLES_BASELINE = "aa8cd54"
 BLOCK_COMMITS = (
     BLOCKS_BASELINE,
     BLOCKS_ROUND1,
@@ -58,7 +60,13 @@ BLOCK_COMMITS = (
     WINDOWS_BASELINE,
 )
 """The commits `simulate_blocks` is timed at, besides this tree."""
-WALK_COMMITS = (KERNEL_BASELINE, SWING_BASELINE, FILTER_BASELINE, WINDOWS_BASELINE)
+WALK_COMMITS = (
+    KERNEL_BASELINE,
+    SWING_BASELINE,
+    FILTER_BASELINE,
+    WINDOWS_BASELINE,
+    TABLES_BASELINE,
+)
 """The commits `walk_many` is timed at, besides this tree."""
 BLOCK_BATCHES = (10, 40, 60)
 WALK_BATCHES = (15, 30)

@@ -1,8 +1,10 @@
 """Benchmark: per-block feature extraction, the landed code (commit BASELINE) vs this tree.
 
 Prints, side by side in one run, seconds per 60-cycle block of
-* `measure` (environment.py: the block's raw session, `extract_participant`, the states, the
-  references and the truth's scales), and
+* `measure` (environment.py: the block's cycles, the states, the references and the truth's
+  scales; up to commit aa8cd54 through the block's raw session and `extract_participant`,
+  since then on the block's channels through `cycle_columns`, the same extraction without
+  the tables), and
 * `extract_participant` alone,
 for the baseline commit (extracted with `git archive` into a temporary folder and run in a
 subprocess) and for this tree, on the same simulated blocks (a 20-member cohort at random

@@ -269,6 +269,22 @@ def test_rendered_book_carries_no_build_date(project):
         assert not any(s in text for s in stamps), f"{page.name} holds its build date"
 
 
+def test_rendered_book_does_not_depend_on_where_it_was_built(project):
+    """No file of the rendered book holds the project's or the environment's absolute path,
+    and there is no Sphinx .buildinfo: its config hash covers `templates_path`, which
+    sphinx-book-theme fills with the absolute path of its own install in the venv, so a
+    clone elsewhere (whose venv lies in it) hashed the book differently in dvc.lock."""
+    proj = project[0]
+    html_dir = proj / "book" / "_build" / "html"
+    assert not (html_dir / ".buildinfo").exists()
+    places = (str(proj), str(Path(sys.executable).parent.parent), str(ROOT))
+    texts = [p for p in html_dir.rglob("*") if p.suffix in (".html", ".js", ".txt", ".json")]
+    assert len(texts) >= 18
+    for path in texts:
+        text = path.read_text(errors="replace")
+        assert not any(place in text for place in places), f"{path.name} holds a local path"
+
+
 def test_second_repro_does_nothing(project):
     proj, env, dvc, _ = project
     before = (proj / "dvc.lock").read_text()

@@ -7,12 +7,15 @@ import pandas as pd
 import pytest
 
 from elsa_hitl.evaluation.environment import (
+    contract_channels,
     contract_frame,
+    measure,
     participant_reference_values,
+    raw_block,
     walk,
     walk_many,
 )
-from elsa_hitl.gait.extract import ExtractSettings, extract_participant
+from elsa_hitl.gait.extract import BlockChannels, ExtractSettings, extract_participant
 from elsa_hitl.gait.features import FEATURES
 from elsa_hitl.rawdata import read_raw, write_raw
 from elsa_hitl.sim.participant import simulate_block
@@ -69,6 +72,31 @@ def test_in_memory_frames_equal_read_raw(tmp_path, small_cfg):
     pd.testing.assert_frame_equal(
         contract_frame(sim.telemetry), read_raw(tmp_path / "VP01").telemetry[0]
     )
+
+
+def test_channels_equal_the_tables_the_pipeline_reads():
+    """The array path of `measure` equals the table path bit for bit: the channels of the
+    block's columns are those of the contract frame (NaN and the sign of zero included), and
+    the cycles are `extract_participant` of `raw_block`, on blocks with every corruption."""
+    cfg = virtual_config(n_blocks=6, cycles_per_block=30, rated_cycles=5, corruption_scale=4.0)
+    ps = np.array([[0.0, 3.0, 20.0], [0.5, 11.0, 50.0], [0.25, 7.0, 35.0]])
+    sims = [simulate_block(cfg, p, np.random.default_rng(k), block=k) for k, p in enumerate(ps)]
+    kinds = set().union(*(set(s.truth_cycles["corruption"]) for s in sims))
+    assert {"dropout", "double_hs", "missed_hs"} <= kinds
+    for k, sim in enumerate(sims):
+        mine = contract_channels(sim.telemetry_columns)
+        theirs = BlockChannels.of(contract_frame(sim.telemetry))
+        for name in ("t", "fsm", "angle", "torque", "velocity"):
+            a, b = getattr(mine, name), getattr(theirs, name)
+            assert a.dtype == b.dtype == np.float64
+            np.testing.assert_array_equal(a, b)
+            np.testing.assert_array_equal(np.signbit(a), np.signbit(b))
+        assert np.isnan(mine.angle).any() and np.isnan(mine.fsm).any()
+        walked = measure(cfg, sim, block=k)
+        table = extract_participant(raw_block(cfg, sim, block=k), ExtractSettings(), False)
+        pd.testing.assert_frame_equal(walked.cycles, table)
+        valid = table.loc[table["valid"], list(FEATURES)].to_numpy()
+        np.testing.assert_array_equal(walked.states, valid - participant_reference_values(cfg))
 
 
 def test_walk_many_equals_walk_and_is_deterministic(small_cfg):

@@ -226,7 +226,7 @@ def test_block_events_features_and_reasons_equal_per_cycle_definitions(block_tab
     settings = ExtractSettings()
     n_cycles, reasons_seen = 0, set()
     for table in block_tables:
-        s = extract._block_signals(table, settings.events)
+        s = extract._block_signals(extract.BlockChannels.of(table), settings.events)
         hs = heel_strikes(s.t, s.fsm, s.torque, settings.events)
         with_fs = heel_strikes(s.t, s.fsm, s.torque, settings.events, s.fs)
         np.testing.assert_array_equal(with_fs.index, hs.index)
@@ -286,7 +286,10 @@ def test_screen_equals_the_dataframe_screen(block_tables):
     from elsa_hitl.gait import extract
 
     settings = ExtractSettings()
-    rows = [extract._block_cycles(t, k % 4, settings) for k, t in enumerate(block_tables)]
+    rows = [
+        extract._block_cycles(extract.BlockChannels.of(t), k % 4, settings)
+        for k, t in enumerate(block_tables)
+    ]
     frame = pd.DataFrame(
         {
             "block": np.concatenate([r.block for r in rows]),

@@ -5,11 +5,13 @@ pipeline makes of it:
 
 1. telemetry and ratings by `sim.participant.simulate_block`, the code path of `acquire`
    (`simulate_session` runs the same `_plan_block` / `_finish_block` per block), turned into
-   exactly the frames `rawdata.read_raw` returns for the written CSV files (`contract_frame`:
-   the rounding of `rawdata.write_raw`, float64 signals, Int8 state; nothing goes to disk);
-2. the pipeline's feature extraction, `gait.extract.extract_participant` on a one-block
-   `RawSession` (every detected cycle, valid and rejected, with its reason: the
-   cycles.parquet schema);
+   exactly the channels `rawdata.read_raw` returns for the written CSV files
+   (`contract_channels`, the arrays of `contract_frame`: the rounding of `rawdata.write_raw`,
+   float64 signals, the Int8 state as floats; nothing goes to disk, and no table is made);
+2. the pipeline's feature extraction, `gait.extract.cycle_columns` (what
+   `extract_participant` tabulates) on the block's channels (every detected cycle, valid and
+   rejected, with its reason: the cycles.parquet schema, made a table only when
+   `WalkedBlock.cycles` is read);
 3. states s = f - f_ref of the valid cycles with the participant's references
    (`gait.references.participant_references` of the bundled table at the participant's nominal
    stride, mass and speed; the pipeline's build_references takes the median measured stride
@@ -28,15 +30,17 @@ from __future__ import annotations
 
 import dataclasses
 import functools
-from dataclasses import dataclass
+from collections.abc import Mapping
+from dataclasses import dataclass, field
 from pathlib import Path
+from typing import Any
 
 import numpy as np
 import pandas as pd
 from numpy.typing import ArrayLike, NDArray
 
 from elsa_hitl.device import TUNED_PARAMETERS
-from elsa_hitl.gait.extract import ExtractSettings, extract_participant
+from elsa_hitl.gait.extract import BlockChannels, ExtractSettings, cycle_columns
 from elsa_hitl.gait.features import FEATURES
 from elsa_hitl.gait.references import bundled_references, participant_references
 from elsa_hitl.rawdata import ParticipantInfo, RawSession
@@ -64,8 +68,9 @@ class WalkedBlock:
     """Participant id."""
     parameters: FloatArray
     """p of the block (d_plant, theta_trig, tau_lim), shape (3,)."""
-    cycles: pd.DataFrame
-    """Every detected cycle (cycles.parquet schema), valid and rejected with reject_reason."""
+    cycle_columns: Mapping[str, Any] = field(repr=False)
+    """The columns of `cycles` (`gait.extract.cycle_columns`), one entry per detected cycle
+    (the strategies read the states; the table is made on first use)."""
     states: FloatArray
     """s = f - f_ref of the valid cycles, shape (n_valid, 6), participant units of f1..f6."""
     comfort: float
@@ -76,6 +81,12 @@ class WalkedBlock:
     """f_ref used for the states, shape (6,)."""
     scales: TruthScales
     """The fixed normalisation of the participant's truth (state max-abs, rating mean / sd)."""
+
+    @functools.cached_property
+    def cycles(self) -> pd.DataFrame:
+        """Every detected cycle (cycles.parquet schema), valid and rejected with
+        reject_reason: the table `extract_participant` makes of the same columns."""
+        return pd.DataFrame(dict(self.cycle_columns))
 
     @property
     def n_valid(self) -> int:
@@ -118,6 +129,26 @@ def contract_frame(table: pd.DataFrame) -> pd.DataFrame:
             columns[name] = fsm if name == "fsm_state" else table[name].copy()
     # the columns are fresh arrays of this frame alone (rounded copies, the cast state)
     return pd.DataFrame(columns, index=table.index, copy=False)
+
+
+def contract_channels(columns: Mapping[str, Any]) -> BlockChannels:
+    """The channels of a simulated block's telemetry columns (`SimulatedBlock.telemetry_columns`)
+    as `rawdata.read_raw` returns them after `write_raw`: `BlockChannels.of(contract_frame(
+    table))` of their table, computed on the arrays (the written decimals, negative zero
+    made zero, float64; the state channel through Int8, NaN where empty)."""
+
+    def written(name: str) -> FloatArray:
+        values = np.asarray(columns[name], dtype=float)
+        return np.asarray(np.round(values, CONTRACT_DECIMALS[name]) + 0.0, dtype=float)
+
+    fsm = pd.array(columns["fsm_state"], dtype="Int8").to_numpy(dtype=float, na_value=np.nan)
+    return BlockChannels(
+        t=written("t_s"),
+        fsm=np.asarray(fsm, dtype=float),
+        angle=written("ankle_angle_deg"),
+        torque=written("ankle_torque_nm"),
+        velocity=written("ankle_velocity_dps") if "ankle_velocity_dps" in columns else None,
+    )
 
 
 def participant_reference_values(participant: Participant) -> FloatArray:
@@ -177,22 +208,27 @@ def measure(
     block: int = 0,
     settings: ExtractSettings | None = None,
 ) -> WalkedBlock:
-    """Feature extraction and states of one simulated block (steps 2-3 of the module)."""
+    """Feature extraction and states of one simulated block (steps 2-3 of the module): the
+    cycles `extract_participant` finds in `raw_block(participant, sim, block)`, computed on
+    the block's channels."""
     cfg = _config(participant)
-    raw = raw_block(participant, sim, block)
-    cycles = extract_participant(raw, settings or ExtractSettings(), progress=False)
+    channels = contract_channels(sim.telemetry_columns)
+    columns = cycle_columns(
+        cfg.participant_id, [(int(block), channels)], settings or ExtractSettings()
+    )
     ref = participant_reference_values(cfg)
     # the valid rows of the (n_cycles, 6) features, in the column-major layout pandas gives
     # `cycles[list(FEATURES)].to_numpy()` (formed column by column, without the selection)
-    features = np.empty((len(cycles), len(FEATURES)), order="F")
+    valid_rows = np.asarray(columns["valid"], dtype=bool)
+    features = np.empty((valid_rows.size, len(FEATURES)), order="F")
     for k, name in enumerate(FEATURES):
-        features[:, k] = cycles[name].to_numpy(dtype=float)
-    valid = np.asfortranarray(features[cycles["valid"].to_numpy(dtype=bool)])
+        features[:, k] = np.asarray(columns[name], dtype=float)
+    valid = np.asfortranarray(features[valid_rows])
     states = valid - ref[None, :]
     return WalkedBlock(
         participant=cfg.participant_id,
         parameters=np.asarray(sim.parameters, dtype=float).copy(),
-        cycles=cycles,
+        cycle_columns=columns,
         states=states,
         comfort=float(sim.comfort),
         assistance=float(sim.assistance),

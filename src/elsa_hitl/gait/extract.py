@@ -24,7 +24,9 @@ reasons are checked in this order and the first that applies is recorded:
 from __future__ import annotations
 
 import math
+from collections.abc import Iterable
 from dataclasses import dataclass, field
+from typing import Any
 
 import numpy as np
 import pandas as pd
@@ -90,6 +92,40 @@ class ExtractSettings:
 
 
 @dataclass(frozen=True)
+class BlockChannels:
+    """One block's recorded channels as arrays, each of shape (n_samples,): what the feature
+    extraction reads of a telemetry table (`of`). The closed-loop environment hands the
+    simulator's channels over this way, without a table."""
+
+    t: FloatArray
+    """t_s, time [s]."""
+    fsm: FloatArray
+    """fsm_state codes as floats, NaN where empty."""
+    angle: FloatArray
+    """ankle_angle_deg, as recorded [deg]."""
+    torque: FloatArray
+    """ankle_torque_nm, as recorded [N m]."""
+    velocity: FloatArray | None
+    """ankle_velocity_dps, as recorded [deg/s]; None when the table has no such column."""
+
+    @classmethod
+    def of(cls, table: pd.DataFrame) -> BlockChannels:
+        """The channels of a telemetry table (`rawdata.read_raw`'s frames: float64 signals,
+        a nullable integer state channel)."""
+        return cls(
+            t=table["t_s"].to_numpy(float),
+            fsm=table["fsm_state"].to_numpy(dtype=float, na_value=np.nan),
+            angle=table["ankle_angle_deg"].to_numpy(float),
+            torque=table["ankle_torque_nm"].to_numpy(float),
+            velocity=(
+                table["ankle_velocity_dps"].to_numpy(float)
+                if "ankle_velocity_dps" in table
+                else None
+            ),
+        )
+
+
+@dataclass(frozen=True)
 class _BlockSignals:
     """One block's channels, raw and filtered; every array has shape (n_samples,)."""
 
@@ -115,15 +151,12 @@ class _BlockSignals:
     """Sample rate [Hz] (`sample_rate` of t)."""
 
 
-def _block_signals(table: pd.DataFrame, ev: EventSettings) -> _BlockSignals:
+def _block_signals(ch: BlockChannels, ev: EventSettings) -> _BlockSignals:
     """The block's channels filtered as the event detection needs them."""
-    t = table["t_s"].to_numpy(float)
+    t, fsm, angle_raw, torque_raw = ch.t, ch.fsm, ch.angle, ch.torque
     fs = sample_rate(t)
-    fsm = table["fsm_state"].to_numpy(dtype=float, na_value=np.nan)
-    angle_raw = table["ankle_angle_deg"].to_numpy(float)
-    torque_raw = table["ankle_torque_nm"].to_numpy(float)
     # the recorded velocity, None when the channel is absent or empty (derived from the angle)
-    vel_raw = table["ankle_velocity_dps"].to_numpy(float) if "ankle_velocity_dps" in table else None
+    vel_raw = ch.velocity
     if vel_raw is not None and np.isnan(vel_raw).all():
         vel_raw = None
     # (name, raw signal, cut-off): every channel filtered in one call, each at its cut-off
@@ -238,7 +271,7 @@ def _no_cycle_row(block: int, hs: HeelStrikes) -> _BlockRows:
     )
 
 
-def _block_cycles(table: pd.DataFrame, block: int, settings: ExtractSettings) -> _BlockRows:
+def _block_cycles(ch: BlockChannels, block: int, settings: ExtractSettings) -> _BlockRows:
     """The rows of a block, one per cycle (heel strike to heel strike), before the screens:
     event times [s], stride [s], sources, features f1-f6 and the first reject reason.
 
@@ -246,7 +279,7 @@ def _block_cycles(table: pd.DataFrame, block: int, settings: ExtractSettings) ->
     features are found for all cycles at once (`block_events`, `_reject_reasons`,
     `block_features`), each equal to its per-cycle definition.
     """
-    s = _block_signals(table, settings.events)
+    s = _block_signals(ch, settings.events)
     hs = heel_strikes(s.t, s.fsm, s.torque, settings.events, s.fs)
     n = hs.index.size - 1
     if n <= 0:
@@ -335,13 +368,27 @@ def _screen(
 def extract_participant(
     raw: RawSession, settings: ExtractSettings, progress: bool = True
 ) -> pd.DataFrame:
-    """cycles.parquet content for one participant: one row per detected cycle."""
-    blocks = [
-        _block_cycles(table, int(raw.blocks["block"].iloc[k]), settings)
+    """cycles.parquet content for one participant: one row per detected cycle (the table of
+    `cycle_columns` on the channels of its telemetry)."""
+    ids = raw.blocks["block"]
+    channels = (
+        (int(ids.iloc[k]), BlockChannels.of(table))
         for k, table in enumerate(
             tqdm(raw.telemetry, desc="extracting cycles", disable=not progress)
         )
-    ]
+    )
+    return pd.DataFrame(cycle_columns(raw.participant.id, channels, settings))
+
+
+def cycle_columns(
+    participant: str,
+    channels: Iterable[tuple[int, BlockChannels]],
+    settings: ExtractSettings,
+) -> dict[str, Any]:
+    """The columns of cycles.parquet for one participant's blocks, given as (block id,
+    channels) in block order: one entry per detected cycle (n_cycles,) in each column, in the
+    table's column order."""
+    blocks = [_block_cycles(ch, block, settings) for block, ch in channels]
     block = np.concatenate([r.block for r in blocks])
     stride = np.concatenate([r.stride for r in blocks])
     times = np.concatenate([r.times for r in blocks], axis=1)
@@ -349,8 +396,8 @@ def extract_participant(
     reason = _screen(
         block, stride, features, [x for r in blocks for x in r.reason], settings.reliability
     )
-    columns: dict[str, object] = {
-        "participant": [raw.participant.id] * block.size,
+    return {
+        "participant": [participant] * block.size,
         "block": block,
         "cycle": np.concatenate([r.cycle for r in blocks]),
         **dict(zip(_TIME_COLUMNS, times, strict=True)),
@@ -361,7 +408,6 @@ def extract_participant(
         "reject_reason": reason,
         "valid": np.array([r == "" for r in reason], dtype=bool),
     }
-    return pd.DataFrame(columns)
 
 
 def block_summary(cycles: pd.DataFrame, raw: RawSession) -> pd.DataFrame:

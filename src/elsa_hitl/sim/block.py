@@ -99,6 +99,14 @@ def _int8_with_na(values: FloatArray) -> pd.api.extensions.ExtensionArray:
     return pd.arrays.IntegerArray(np.where(missing, 1, values).astype(np.int8), missing)
 
 
+def telemetry_table(columns: Mapping[str, Any]) -> pd.DataFrame:
+    """The block_NNN.csv table of a finished block's telemetry columns (`_finish_block`):
+    t_s, ankle_angle_deg, ankle_torque_nm, fsm_state (nullable Int8), ankle_velocity_dps, each
+    (n_samples,), in that order. The table holds the arrays themselves (no copy): they are
+    fresh arrays of one block, and neither the table nor its readers write into them."""
+    return pd.DataFrame(dict(columns), copy=False)
+
+
 @dataclass(frozen=True)
 class _BlockPlan:
     """The random draws of one block made before its cycles are integrated."""
@@ -139,9 +147,10 @@ def _plan_block(
 
 def _finish_block(
     plan: _BlockPlan, traj: CycleTrajectories, rng: np.random.Generator
-) -> tuple[pd.DataFrame, dict[str, Any], tuple[float, float, float]]:
-    """Sample, add sensor noise and corruption: (block_NNN.csv table, the true cycles' columns
-    (one array of n_cycles per column of `SimulatedBlock.truth_cycles`), felt gait)."""
+) -> tuple[dict[str, Any], dict[str, Any], tuple[float, float, float]]:
+    """Sample, add sensor noise and corruption: (the block_NNN.csv table's columns, one array
+    of n_samples each, in the order of `telemetry_table`; the true cycles' columns, one array
+    of n_cycles per column of `SimulatedBlock.truth_cycles`; felt gait)."""
     cfg, k, kinds, inputs = plan.cfg, plan.block, plan.kinds, plan.inputs
     prot = cfg.protocol
     n_c = prot.cycles_per_block
@@ -172,16 +181,13 @@ def _finish_block(
         gone = (t_out >= start) & (t_out < start + dur)
         theta[gone] = omega[gone] = tau[gone] = fsm[gone] = np.nan
     t_block = np.round(np.arange(n_out) / fs, 6)
-    table = pd.DataFrame(
-        {
-            "t_s": t_block,
-            "ankle_angle_deg": np.round(theta, 4),
-            "ankle_torque_nm": np.round(tau, 3),
-            "fsm_state": _int8_with_na(fsm),
-            "ankle_velocity_dps": np.round(omega, 2),
-        },
-        copy=False,  # the columns are fresh arrays of this table alone
-    )
+    table = {
+        "t_s": t_block,
+        "ankle_angle_deg": np.round(theta, 4),
+        "ankle_torque_nm": np.round(tau, 3),
+        "fsm_state": _int8_with_na(fsm),
+        "ankle_velocity_dps": np.round(omega, 2),
+    }
     sel = slice(1, n_c + 1)
     cols: dict[str, Any] = {"block": np.full(n_c, k, dtype=np.int64), "cycle": np.arange(n_c)}
     cols.update({key: val[sel] for key, val in truth.items()})
@@ -217,8 +223,9 @@ class SimulatedBlock:
 
     parameters: FloatArray
     """p of the block (d_plant, theta_trig, tau_lim), shape (3,)."""
-    telemetry: pd.DataFrame
-    """The block_NNN.csv table, as `simulate_session` makes it (see `contract_telemetry`)."""
+    telemetry_columns: Mapping[str, Any] = field(repr=False)
+    """The columns of `telemetry`, one array of n_samples each (the environment measures them
+    as arrays; the table is made on first use)."""
     comfort: int
     """Comfort rating, 0-10."""
     assistance: int
@@ -230,6 +237,11 @@ class SimulatedBlock:
     """Felt drop [deg], push-off onset [% cycle], push-off energy [J/kg] over the rated cycles."""
     latent: tuple[float, float]
     """Noise-free comfort and assistance scores of this block (no carry-over) [points]."""
+
+    @functools.cached_property
+    def telemetry(self) -> pd.DataFrame:
+        """The block_NNN.csv table, as `simulate_session` makes it (`telemetry_table`)."""
+        return telemetry_table(self.telemetry_columns)
 
     @functools.cached_property
     def truth_cycles(self) -> pd.DataFrame:
@@ -302,7 +314,7 @@ def simulate_blocks(
         out.append(
             SimulatedBlock(
                 parameters=p[i].copy(),
-                telemetry=table,
+                telemetry_columns=table,
                 comfort=comfort,
                 assistance=assistance,
                 truth_columns=cyc,

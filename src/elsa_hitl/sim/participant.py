@@ -36,6 +36,7 @@ from elsa_hitl.sim.block import (
     _sample_block,
     simulate_block,
     simulate_blocks,
+    telemetry_table,
 )
 from elsa_hitl.sim.config import (
     CORRUPTIONS,
@@ -97,6 +98,7 @@ __all__ = [
     "simulate_block",
     "simulate_blocks",
     "simulate_session",
+    "telemetry_table",
 ]
 
 
@@ -132,7 +134,7 @@ def simulate_session(cfg: VirtualParticipantConfig, progress: bool = True) -> Si
         plan = _plan_block(cfg, rng, params[k], k, prot.n_blocks)
         traj = simulate_cycles(plan.inputs, shapes, cfg.controller, cfg.actuator, cfg.body)
         table, c, felt_k = _finish_block(plan, traj, rng)
-        telemetry.append(table)
+        telemetry.append(telemetry_table(table))
         cyc_rows.append(pd.DataFrame(c, copy=False))
         felt_rows.append(felt_k)
     felt_arr = np.array(felt_rows)

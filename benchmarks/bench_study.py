@@ -7,9 +7,12 @@ fresh clone of HEAD (empty DVC cache) `dvc repro cohort closed_loop` runs exactl
 the `code` stage's fingerprints. Each stage is timed from DVC's "Running stage" line to the
 next one (or to the end): its notebook's kernel, its LocalCluster, its work, its figures and
 DVC's bookkeeping, as `make all` pays them. Printed: seconds per stage, the study's total
-(`code` excluded) and its ratio to 300 s, for each of --repeats runs (each in its own clone).
-Uses the project's installed environment (.venv). Commit first: the clone is of HEAD.
-Usage: python benchmarks/bench_study.py [--repeats 1]
+(`code` excluded) and its ratio to 300 s, for each of --repeats runs of each of --commits
+(each run in its own clone, the commits in alternation, so that a change of the machine's
+load hits all of them), and with several commits the ratio of each one's best study time
+to the last one's. Uses the project's installed environment (.venv). Commit first: the
+clones are of commits.
+Usage: python benchmarks/bench_study.py [--repeats 1] [--commits aa8cd54,HEAD]
 """
 
 from __future__ import annotations
@@ -58,17 +61,35 @@ def timed_repro(clone: Path, env: dict[str, str]) -> list[tuple[str, float]]:
 def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--repeats", type=int, default=1)
+    ap.add_argument("--commits", default="HEAD", help="comma-separated commits to time")
     args = ap.parse_args()
     env = dict(os.environ)
     env["PATH"] = f"{Path(sys.executable).parent}{os.pathsep}{env['PATH']}"
-    totals = []
+    commits = [c.strip() for c in args.commits.split(",") if c.strip()]
+    totals: dict[str, list[float]] = {c: [] for c in commits}
     for r in range(args.repeats):
-        with tempfile.TemporaryDirectory() as tmp:
-            clone = Path(tmp) / "elsa-hitl"
-            subprocess.run(["git", "clone", "-q", str(ROOT), str(clone)], check=True)
-            env["ELSA_HITL_ROOT"] = str(clone)
-            print(f"run {r + 1} of {args.repeats}: dvc repro cohort closed_loop", flush=True)
-            stages = timed_repro(clone, env)
+        for commit in commits:
+            totals[commit].append(study_seconds(commit, r, args.repeats, env))
+    for commit in commits:
+        runs = ", ".join(f"{t:.0f} s" for t in totals[commit])
+        print(f"{commit}: study {runs} (best {min(totals[commit]):.0f} s)")
+    if len(commits) > 1:
+        last = min(totals[commits[-1]])
+        for commit in commits[:-1]:
+            print(
+                f"ratio {commit} / {commits[-1]} (best of each): {min(totals[commit]) / last:.2f}x"
+            )
+
+
+def study_seconds(commit: str, r: int, repeats: int, env: dict[str, str]) -> float:
+    """The study's seconds at `commit` in a fresh clone (printed stage by stage)."""
+    with tempfile.TemporaryDirectory() as tmp:
+        clone = Path(tmp) / "elsa-hitl"
+        subprocess.run(["git", "clone", "-q", str(ROOT), str(clone)], check=True)
+        subprocess.run(["git", "-C", str(clone), "checkout", "-q", commit], check=True)
+        env = {**env, "ELSA_HITL_ROOT": str(clone)}
+        print(f"{commit}, run {r + 1} of {repeats}: dvc repro cohort closed_loop", flush=True)
+        stages = timed_repro(clone, env)
         study = [(name, s) for name, s in stages if name != "code"]
         names = {name for name, _ in study}
         expected = {"cohort"} | {
@@ -88,13 +109,11 @@ def main() -> None:
         for name, s in stages:
             print(f"  {name:32s}{s:8.1f} s")
         total = sum(s for _, s in study)
-        totals.append(total)
         print(
             f"  {'study (cohort + 7 closed_loop)':32s}{total:8.1f} s = {total / 60:.2f} min, "
             f"{total / TARGET_S:.2f} x the 5-minute target"
         )
-    if len(totals) > 1:
-        print(f"study over {len(totals)} runs: " + ", ".join(f"{t:.0f} s" for t in totals))
+    return total
 
 
 if __name__ == "__main__":

@@ -7,11 +7,13 @@ fresh clone of HEAD (empty DVC cache) `dvc repro cohort closed_loop` runs exactl
 the `code` stage's fingerprints. Each stage is timed from DVC's "Running stage" line to the
 next one (or to the end): its notebook's kernel, its LocalCluster, its work, its figures and
 DVC's bookkeeping, as `make all` pays them. Printed: seconds per stage, the study's total
-(`code` excluded) and its ratio to 300 s, for each of --repeats runs of each of --commits
-(each run in its own clone, the commits in alternation, so that a change of the machine's
-load hits all of them), and with several commits the ratio of each one's best study time
-to the last one's. Uses the project's installed environment (.venv). Commit first: the
-clones are of commits.
+(`code` excluded) and its ratio to 300 s, the CPU seconds of the whole process tree (user +
+system of every waited-for descendant: kernels, Dask workers; less sensitive than the wall
+clock to a shared machine's load, and not what a user waits for), for each of --repeats
+runs of each of --commits (each run in its own clone, the commits in alternation, so that a
+change of the machine's load hits all of them), and with several commits the ratios of
+each one's best study time and CPU to the last one's. Uses the project's installed
+environment (.venv). Commit first: the clones are of commits.
 Usage: python benchmarks/bench_study.py [--repeats 1] [--commits aa8cd54,HEAD]
 """
 
@@ -20,6 +22,7 @@ from __future__ import annotations
 import argparse
 import os
 import re
+import resource
 import subprocess
 import sys
 import tempfile
@@ -29,6 +32,12 @@ from pathlib import Path
 ROOT = Path(__file__).resolve().parents[1]
 TARGET_S = 300.0
 STAGE_LINE = re.compile(r"Running stage '([^']+)'")
+
+
+def children_cpu() -> float:
+    """User + system CPU seconds of this process's waited-for descendants so far."""
+    usage = resource.getrusage(resource.RUSAGE_CHILDREN)
+    return usage.ru_utime + usage.ru_stime
 
 
 def timed_repro(clone: Path, env: dict[str, str]) -> list[tuple[str, float]]:
@@ -67,17 +76,23 @@ def main() -> None:
     env["PATH"] = f"{Path(sys.executable).parent}{os.pathsep}{env['PATH']}"
     commits = [c.strip() for c in args.commits.split(",") if c.strip()]
     totals: dict[str, list[float]] = {c: [] for c in commits}
+    cpus: dict[str, list[float]] = {c: [] for c in commits}
     for r in range(args.repeats):
         for commit in commits:
+            before = children_cpu()
             totals[commit].append(study_seconds(commit, r, args.repeats, env))
+            cpus[commit].append(children_cpu() - before)
+            print(f"  CPU of the process tree (study and code stage): {cpus[commit][-1]:.0f} s")
     for commit in commits:
         runs = ", ".join(f"{t:.0f} s" for t in totals[commit])
-        print(f"{commit}: study {runs} (best {min(totals[commit]):.0f} s)")
+        cpu = ", ".join(f"{t:.0f} s" for t in cpus[commit])
+        print(f"{commit}: study {runs} (best {min(totals[commit]):.0f} s); CPU {cpu}")
     if len(commits) > 1:
-        last = min(totals[commits[-1]])
+        last, last_cpu = min(totals[commits[-1]]), min(cpus[commits[-1]])
         for commit in commits[:-1]:
             print(
-                f"ratio {commit} / {commits[-1]} (best of each): {min(totals[commit]) / last:.2f}x"
+                f"ratio {commit} / {commits[-1]} (best of each): wall "
+                f"{min(totals[commit]) / last:.2f}x, CPU {min(cpus[commit]) / last_cpu:.2f}x"
             )
 
 

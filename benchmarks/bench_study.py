@@ -29,6 +29,8 @@ import tempfile
 import time
 from pathlib import Path
 
+import yaml
+
 ROOT = Path(__file__).resolve().parents[1]
 TARGET_S = 300.0
 STAGE_LINE = re.compile(r"Running stage '([^']+)'")
@@ -107,18 +109,9 @@ def study_seconds(commit: str, r: int, repeats: int, env: dict[str, str]) -> flo
         stages = timed_repro(clone, env)
         study = [(name, s) for name, s in stages if name != "code"]
         names = {name for name, _ in study}
-        expected = {"cohort"} | {
-            f"closed_loop@{s}"
-            for s in (
-                "thesis_opi",
-                "iterated_opi",
-                "gp_bo",
-                "cma_es",
-                "random_search",
-                "clinician_default",
-                "oracle",
-            )
-        }
+        # the study's stages as the clone's dvc.yaml defines them: cohort, closed_loop@<item>
+        items = yaml.safe_load((clone / "dvc.yaml").read_text())["stages"]["closed_loop"]
+        expected = {"cohort"} | {f"closed_loop@{item}" for item in items["foreach"]}
         if names != expected:
             raise SystemExit(f"ran {sorted(names)}, expected {sorted(expected)}")
         for name, s in stages:

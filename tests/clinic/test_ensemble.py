@@ -2,10 +2,12 @@
 
 import numpy as np
 import pytest
+from scipy.optimize import linprog
 from scipy.spatial import ConvexHull
 from scipy.spatial.distance import mahalanobis
 
 from elsa_hitl.clinic import Coverage, Ensemble, fit_ensemble
+from elsa_hitl.clinic.ensemble import hull_index, hull_residual
 from elsa_hitl.learn.config import DEFAULT_OPI
 from elsa_hitl.learn.opi import train
 from elsa_hitl.learn.validate.failure import block_dynamics
@@ -64,3 +66,77 @@ def test_the_hull_test_agrees_with_scipys_hull_in_two_dimensions():
     for q in rng.normal(scale=1.5, size=(200, 2)):
         inside = bool(np.all(hull.equations[:, :2] @ q + hull.equations[:, 2] <= 1e-9))
         assert cov.inside_hull(q) == inside
+
+
+def _full_residual(states, q):
+    """min ||states^T lambda - q||_1 over the simplex, every state a column (no generation)."""
+    n, d = states.shape
+    a_eq = np.block([[states.T, np.eye(d), -np.eye(d)], [np.ones((1, n)), np.zeros((1, 2 * d))]])
+    cost = np.r_[np.zeros(n), np.ones(2 * d)]
+    return linprog(cost, A_eq=a_eq, b_eq=np.r_[q, 1.0], bounds=(0, None), method="highs").fun
+
+
+def _feasible(states, q):
+    """The feasibility program inside_hull solved before column generation."""
+    n = states.shape[0]
+    a_eq = np.vstack([states.T, np.ones((1, n))])
+    res = linprog(np.zeros(n), A_eq=a_eq, b_eq=np.r_[q, 1.0], bounds=(0, None), method="highs")
+    return res.status == 0
+
+
+def _hull_queries(states, rng, n):
+    """Strict convex mixtures, points 1 % in from a vertex, points 1-25 % beyond the
+    supporting hyperplane of a random direction, and wide Gaussian points."""
+    c, sd = states.mean(axis=0), states.std(axis=0)
+    out = []
+    for k in range(n):
+        d = rng.normal(size=states.shape[1]) * sd
+        proj = states @ d
+        kind = k % 4
+        if kind == 0:
+            idx = rng.choice(len(states), 4, replace=False)
+            out.append(rng.dirichlet(np.ones(4)) @ states[idx])
+        elif kind == 1:
+            out.append(0.99 * states[np.argmax(proj)] + 0.01 * c)
+        elif kind == 2:
+            t = (proj.max() + rng.uniform(0.01, 0.25) * np.ptp(proj) - c @ d) / (d @ d)
+            out.append(c + t * d)
+        else:
+            out.append(c + rng.normal(size=states.shape[1]) * 1.5 * sd)
+    return np.array(out)
+
+
+def test_column_generation_gives_the_full_programs_residual_and_answer():
+    """hull_residual on a subset of columns grown by pricing ends at the full program's
+    optimum; inside_hull answers as the feasibility program over every state did, on
+    anisotropic 6-D clouds (units as different as the features'), inside and out."""
+    rng = np.random.default_rng(7)
+    for n in (40, 900):
+        states = rng.standard_t(5, size=(n, 6)) * [3, 0.2, 40, 0.3, 20, 5] + [0, 1, 50, 0, 10, 0]
+        cov = Coverage(states, np.zeros((1, 3)), states[:1], np.zeros((4, 6)), np.ones(3))
+        queries = _hull_queries(states, rng, 40)
+        for q in queries:
+            full = _full_residual(states, q)
+            assert hull_residual(states, q) == pytest.approx(full, rel=1e-7, abs=1e-9)
+            assert cov.inside_hull(q) == _feasible(states, q)
+        inside = [cov.inside_hull(q) for q in queries]
+        assert 0 < sum(inside) < len(queries)  # both answers were exercised
+
+
+def test_hull_residual_has_its_known_answers():
+    """The unit cube's corners: a corner, a face centre and the centre are inside (residual
+    0); a point delta beyond a face is delta away in L1, one beyond an edge by (a, b) is
+    a + b away; the lower bound never exceeds the residual and is exact along an axis."""
+    corners = np.array([[i, j, k] for i in (0, 1) for j in (0, 1) for k in (0, 1)], float)
+    for q in ([1, 1, 1], [0.5, 0.5, 1], [0.5, 0.5, 0.5]):
+        assert hull_residual(corners, np.array(q, float)) == 0.0
+    index = hull_index(corners)
+    q = np.array([1.25, 0.5, 0.5])
+    assert hull_residual(corners, q) == pytest.approx(0.25, abs=1e-12)
+    assert index.lower_bound(q) == pytest.approx(0.25, abs=1e-12)
+    q = np.array([1.2, -0.3, 0.5])
+    assert hull_residual(corners, q) == pytest.approx(0.5, abs=1e-12)
+    rng = np.random.default_rng(8)
+    for q in rng.normal(0.5, 1.0, size=(50, 3)):
+        assert index.lower_bound(q) <= hull_residual(corners, q) + 1e-12
+    assert hull_residual(np.zeros((0, 3)), q) == np.inf

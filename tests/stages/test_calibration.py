@@ -65,3 +65,14 @@ def test_the_factors_are_the_conformal_quantile_of_the_cohorts_scores(run):
 def test_a_cohort_of_one_is_refused(tmp_path):
     with pytest.raises(ValueError, match=r"calibration\.participants"):
         run_calibration(1, 1, 0, 0, root=tmp_path, **SMALL)
+
+
+def test_the_numbers_do_not_depend_on_the_worker_processes(run, tmp_path):
+    """Two worker processes (started as the study's cluster starts them) write the tables of
+    the in-process run, byte for byte."""
+    root, _ = run
+    run_calibration(3, 1, 2, 0, root=tmp_path, **SMALL)
+    for name in (*TABLES, "summary", "calibration"):
+        suffix = ".json" if name == "calibration" else ".csv"
+        mine = (tmp_path / "data" / "calibration" / f"{name}{suffix}").read_bytes()
+        assert mine == (root / "data" / "calibration" / f"{name}{suffix}").read_bytes(), name

@@ -16,12 +16,13 @@ an update. Both are fitted once by the `clinic` stage and read by `elsa-hitl rec
 
 from __future__ import annotations
 
+import functools
 import hashlib
 import json
 from collections.abc import Iterable, Sequence
 from dataclasses import dataclass
 from pathlib import Path
-from typing import Any
+from typing import Any, NamedTuple
 
 import numpy as np
 from numpy.typing import NDArray
@@ -212,6 +213,119 @@ def fit_ensemble(
     return Ensemble(members, resamples, model_id, rewards, calibration)
 
 
+HULL_TOL = 1e-9
+"""Residual of a convex combination (share of the states' largest magnitude) below which a
+state counts as inside their hull (`Coverage.inside_hull`): about the linear program's own
+precision, far below any feature's measurement resolution."""
+
+HULL_START = 64
+"""Columns of the first restricted problem of `hull_residual` (extreme states along fixed
+directions and the states nearest the query); each further round adds up to this many."""
+
+
+def _diagonals(d: int) -> FloatArray:
+    """The coordinate axes and the diagonals e_i +- e_j of pairs of them, (d + d (d - 1), d)."""
+    rows = [np.eye(d)]
+    for i in range(d):
+        for j in range(i + 1, d):
+            for sign in (1.0, -1.0):
+                v = np.zeros((1, d))
+                v[0, i], v[0, j] = 1.0, sign
+                rows.append(v)
+    return np.vstack(rows)
+
+
+class HullIndex(NamedTuple):
+    """What the hull queries of one set of states (n, d) share (`hull_index`)."""
+
+    extremes: NDArray[np.int64]
+    """The states farthest along each of `_diagonals` and its opposite, standardised (each
+    feature by its sd; sorted, unique): the first columns of `hull_residual`."""
+    directions: FloatArray
+    """Those directions in the states' units, both signs, (2 k, d)."""
+    support: FloatArray
+    """max over the states of directions @ s, (2 k,)."""
+
+    def lower_bound(self, query: FloatArray) -> float:
+        """A lower bound of `hull_residual` at the query (d,): by how far it passes the
+        states along the best of the directions, max_k (g_k . q - support_k) / max|g_k|
+        (every point h of the hull has g . (q - h) >= that gap, so ||q - h||_1 >= gap /
+        max|g|); 0 or less when no direction separates it."""
+        gap = self.directions @ np.asarray(query, dtype=float) - self.support
+        return float(np.max(gap / np.max(np.abs(self.directions), axis=1), initial=-np.inf))
+
+
+def hull_index(states: FloatArray) -> HullIndex:
+    """`HullIndex` of the states (n, d)."""
+    s = np.asarray(states, dtype=float)
+    d = s.shape[1]
+    if len(s) == 0:
+        return HullIndex(np.zeros(0, dtype=np.int64), np.zeros((0, d)), np.zeros(0))
+    sd = _sd(s)
+    dirs = _diagonals(d)
+    raw = np.vstack([dirs, -dirs]) / sd  # z . e = s . (e / sd) - const: the same arg-extremes
+    proj = raw @ s.T  # (directions, n): reductions along contiguous rows
+    top = proj.argmax(axis=1)
+    support = proj[np.arange(len(raw)), top]
+    return HullIndex(np.unique(top).astype(np.int64), raw, support)
+
+
+def _sd(s: FloatArray) -> FloatArray:
+    sd = s.std(axis=0)
+    return np.where(sd > 0, sd, 1.0)
+
+
+def hull_residual(
+    states: FloatArray,
+    query: FloatArray,
+    index: HullIndex | None = None,
+    settle_below: float = 0.0,
+) -> float:
+    """min ||states^T lambda - query||_1 over lambda >= 0, sum lambda = 1: zero exactly when
+    the query (d,) is a convex combination of the states (n, d), else its L1 distance to
+    their hull; the same units as the states. `index`: `hull_index(states)`, when the caller
+    keeps it for many queries. A restricted optimum at or below `settle_below` is
+    returned at once: it bounds the whole problem's from above, which is all a test against
+    that threshold needs (0: the exact residual).
+
+    Column generation (Dantzig & Wolfe; Bertsimas & Tsitsiklis 1997, ch. 6): the problem
+    with slacks u, v >= 0 (residual u - v, cost sum u + v) is solved on a subset J of the
+    states (HiGHS; J starts as the index's extremes and the HULL_START states nearest the query,
+    standardised); its duals (y, y0) price every state, reduced cost -(y . s_j + y0), and the
+    states whose reduced cost is below -HULL_TOL x the states' largest magnitude join J (the
+    most negative HULL_START at a time) until none is left, when J's optimum is the whole
+    problem's: a 7-row program of a few hundred columns
+    instead of all n (about 3,000 cycles of a 52-block data set), with the same answer."""
+    s = np.asarray(states, dtype=float)
+    x = np.asarray(query, dtype=float)
+    n, d = s.shape
+    if n == 0:
+        return float("inf")
+    extremes = (hull_index(s) if index is None else index).extremes
+    near = np.argsort(np.sum(np.square((s - x) / _sd(s)), axis=1), kind="stable")[:HULL_START]
+    cols = np.union1d(extremes, near).astype(np.int64)
+    eye = np.eye(d)
+    b_eq = np.append(x, 1.0)
+    tol = HULL_TOL * max(1.0, float(np.max(np.abs(s))))
+    while True:
+        m = len(cols)
+        a_eq = np.block([[s[cols].T, eye, -eye], [np.ones((1, m)), np.zeros((1, 2 * d))]])
+        cost = np.concatenate([np.zeros(m), np.ones(2 * d)])
+        res = linprog(cost, A_eq=a_eq, b_eq=b_eq, bounds=(0, None), method="highs")
+        if res.status != 0:
+            raise RuntimeError(f"hull test: the linear program failed ({res.message})")
+        if res.fun <= settle_below or m >= n:
+            return max(float(res.fun), 0.0)
+        y = np.asarray(res.eqlin.marginals, dtype=float)
+        priced = s @ y[:d] + y[d]  # minus the reduced cost of every state's column
+        priced[cols] = -np.inf
+        worst = np.flatnonzero(priced > tol)
+        if worst.size == 0:
+            return max(float(res.fun), 0.0)
+        pick = worst[np.argsort(-priced[worst], kind="stable")[:HULL_START]]
+        cols = np.union1d(cols, pick).astype(np.int64)
+
+
 @dataclass(frozen=True)
 class Coverage:
     """The training data of a model, as a recommendation is compared with it."""
@@ -247,15 +361,20 @@ class Coverage:
         return float(np.sqrt(max(d @ np.linalg.pinv(cov) @ d, 0.0)))
 
     def inside_hull(self, state: FloatArray) -> bool:
-        """Whether the state (6,) is a convex combination of the training states (an exact
-        linear-programming feasibility test: lambda >= 0, sum lambda = 1, states^T lambda =
-        state)."""
+        """Whether the state (6,) is a convex combination of the training states: the least
+        L1 residual min ||states^T lambda - state||_1 over lambda >= 0, sum lambda = 1 is zero
+        (to `HULL_TOL` x the states' largest magnitude), an exact linear program
+        (`hull_residual`, solved by column generation)."""
         x = np.asarray(state, float)
-        n = self.states.shape[0]
-        a_eq = np.vstack([self.states.T, np.ones((1, n))])
-        b_eq = np.append(x, 1.0)
-        res = linprog(np.zeros(n), A_eq=a_eq, b_eq=b_eq, bounds=(0, None), method="highs")
-        return bool(res.status == 0)
+        limit = HULL_TOL * max(1.0, float(np.max(np.abs(self.states), initial=0.0)))
+        if self._hull.lower_bound(x) > limit:  # separated along one of the fixed directions
+            return False
+        return hull_residual(self.states, x, self._hull, limit) <= limit
+
+    @functools.cached_property
+    def _hull(self) -> HullIndex:
+        """`hull_index` of the states, kept for every hull query of this coverage."""
+        return hull_index(self.states)
 
     def support_distance(self, parameters: FloatArray) -> float:
         """Distance of parameters (3,) to the nearest block parameters of the data, in units of

@@ -671,7 +671,9 @@ def calibrate_cohort(
             results += _cohort_task(c, participants, cohort_seed, settings)
             bar.update(len(c))
     else:
-        ctx = multiprocessing.get_context("spawn")
+        from elsa_hitl.evaluation.study import worker_start
+
+        ctx = multiprocessing.get_context(worker_start())  # as the study's cluster starts workers
         with ProcessPoolExecutor(max_workers=workers, mp_context=ctx) as pool:
             futures = {
                 pool.submit(_cohort_task, c, participants, cohort_seed, settings): c for c in chunks

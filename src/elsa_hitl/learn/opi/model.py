@@ -8,14 +8,16 @@ no timestamps) plus iterates.npy.
 
 from __future__ import annotations
 
+import functools
 import json
+import sys
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
 
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
-from threadpoolctl import threadpool_limits
+from threadpoolctl import ThreadpoolController
 
 from elsa_hitl.device import TUNED_PARAMETERS
 from elsa_hitl.gait.features import FEATURES
@@ -146,6 +148,15 @@ class OPIModel:
         )
 
 
+@functools.lru_cache(maxsize=1)
+def _blas(modules: int) -> ThreadpoolController:
+    """The process's thread-pool libraries (threadpoolctl's scan of the loaded shared
+    libraries, about 2.5 ms: more than a tenth of a small training run, which the
+    closed-loop study and the calibration repeat thousands of times). Keyed on the number of
+    imported modules, so that an import that loads another BLAS makes a new scan."""
+    return ThreadpoolController()
+
+
 def train(
     data: TransitionSet,
     config: OPIConfig,
@@ -161,11 +172,12 @@ def train(
     only add synchronisation (the ablation campaign ran about 3x slower with two threads on
     the two cores of the development machine; benchmarks/bench_ablation.py). The caller's
     thread limits are restored on return; the fit is the one a threaded BLAS gives (bit for
-    bit on the default data here; tests/learn/opi/test_model.py checks it to 1e-12)."""
+    bit on the default data here; tests/learn/opi/test_model.py checks it to 1e-12). The
+    BLAS libraries are found once (`_blas`), not at every call."""
     fresh_evaluation_problems()
     norm = normalisers or fit_normalisers(data, config)
     cm = costs or cost_model(data, norm, config)
-    with threadpool_limits(limits=1, user_api="blas"):
+    with _blas(len(sys.modules)).limit(limits=1, user_api="blas"):
         history = policy_iteration(data, norm, cm, config)
     return OPIModel(
         S=history.S[history.best],

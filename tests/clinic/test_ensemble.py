@@ -140,3 +140,61 @@ def test_hull_residual_has_its_known_answers():
     for q in rng.normal(0.5, 1.0, size=(50, 3)):
         assert index.lower_bound(q) <= hull_residual(corners, q) + 1e-12
     assert hull_residual(np.zeros((0, 3)), q) == np.inf
+
+
+def test_generation_takes_several_rounds_and_still_ends_at_the_optimum(monkeypatch):
+    """Started from four columns (two extremes, the two states nearest the query) and two
+    more a round, the restricted problems must grow by pricing (several LPs a query) and end
+    at the full program's optimum; settle_below stops early with an upper bound at or below
+    the threshold; the lower bound never exceeds the residual."""
+    import elsa_hitl.clinic.ensemble as ens
+
+    monkeypatch.setattr(ens, "HULL_START", 2)
+    calls = []
+    real = ens.linprog
+
+    def counted(*args, **kwargs):
+        calls.append(kwargs["A_eq"].shape[1])
+        return real(*args, **kwargs)
+
+    monkeypatch.setattr(ens, "linprog", counted)
+    rng = np.random.default_rng(9)
+    # far from the origin (as the features' levels are), so that the dual of the convexity
+    # row, y0, carries most of a column's price
+    states = rng.normal(size=(400, 6)) * [3, 0.2, 40, 0.3, 20, 5] - [10, 60, -200, 0.5, 80, 30]
+    index = hull_index(states)
+    small = index._replace(extremes=np.array([0, 1]))  # a poor start: generation must work
+    rounds = []
+    for q in _hull_queries(states, rng, 24):
+        calls.clear()
+        exact = _full_residual(states, q)
+        calls.clear()
+        got = hull_residual(states, q, small)
+        rounds.append(len(calls))
+        assert got == pytest.approx(exact, rel=1e-7, abs=1e-9)
+        assert index.lower_bound(q) <= exact + 1e-9
+        early = hull_residual(states, q, small, settle_below=0.5 * exact + 1e-3)
+        assert early >= exact - 1e-9
+        assert early <= 0.5 * exact + 1e-3 or early == pytest.approx(exact, rel=1e-7, abs=1e-9)
+    assert max(rounds) >= 5 and np.mean(rounds) > 3
+
+
+def test_a_solver_failure_falls_back_to_the_feasibility_program(monkeypatch):
+    """A restricted problem HiGHS does not solve: the answer is the feasibility program's
+    over every state (inside: 0, outside: inf), as the hull test answered before."""
+    import elsa_hitl.clinic.ensemble as ens
+
+    real = ens.linprog
+
+    def failing(c, *args, **kwargs):
+        res = real(c, *args, **kwargs)
+        if np.any(c):  # the residual program (the feasibility program has a zero cost)
+            res.status, res.message = 4, "numerical difficulties (test)"
+        return res
+
+    monkeypatch.setattr(ens, "linprog", failing)
+    corners = np.array([[i, j, k] for i in (0, 1) for j in (0, 1) for k in (0, 1)], float)
+    assert hull_residual(corners, np.array([0.5, 0.5, 0.5])) == 0.0
+    assert hull_residual(corners, np.array([1.5, 0.5, 0.5])) == np.inf
+    cov = Coverage(corners, np.zeros((1, 3)), corners[:1], np.zeros((4, 3)), np.ones(3))
+    assert cov.inside_hull(np.array([0.2, 0.9, 0.4]))

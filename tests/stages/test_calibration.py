@@ -67,12 +67,17 @@ def test_a_cohort_of_one_is_refused(tmp_path):
         run_calibration(1, 1, 0, 0, root=tmp_path, **SMALL)
 
 
-def test_the_numbers_do_not_depend_on_the_worker_processes(run, tmp_path):
-    """Two worker processes (started as the study's cluster starts them) write the tables of
-    the in-process run, byte for byte."""
-    root, _ = run
-    run_calibration(3, 1, 2, 0, root=tmp_path, **SMALL)
-    for name in (*TABLES, "summary", "calibration"):
-        suffix = ".json" if name == "calibration" else ".csv"
-        mine = (tmp_path / "data" / "calibration" / f"{name}{suffix}").read_bytes()
-        assert mine == (root / "data" / "calibration" / f"{name}{suffix}").read_bytes(), name
+def test_the_numbers_do_not_depend_on_the_worker_processes(run):
+    """Three tasks of one participant each on two worker processes (started as the study's
+    cluster starts them) give the tables of the stage's in-process run, row for row."""
+    from elsa_hitl.evaluation.calibration import calibrate_cohort
+
+    _, out = run
+    pooled = calibrate_cohort(3, SMALL["cohort_seed"], out.settings, 1, workers=2, chunk=1,
+                              progress=False)  # fmt: skip
+    for name in TABLES:
+        mine, theirs = getattr(pooled, name), getattr(out.result, name)
+        timings = [c for c in mine.columns if c.startswith("seconds")]
+        pd.testing.assert_frame_equal(
+            mine.drop(columns=timings), theirs.drop(columns=timings), check_exact=True
+        )

@@ -214,8 +214,9 @@ def fit_ensemble(
 
 
 HULL_TOL = 1e-9
-"""Residual of a convex combination (share of the states' largest magnitude) below which a
-state counts as inside their hull (`Coverage.inside_hull`): about the linear program's own
+"""Residual of a convex combination below which a state counts as inside the states' hull
+(`Coverage.inside_hull`), as a share of max(1, the states' largest magnitude) (1.5e-7 in L1
+on the default data, whose largest |s| is about 154 deg/s): about the linear program's own
 precision, far below any feature's measurement resolution."""
 
 HULL_START = 64
@@ -295,7 +296,10 @@ def hull_residual(
     states whose reduced cost is below -HULL_TOL x the states' largest magnitude join J (the
     most negative HULL_START at a time) until none is left, when J's optimum is the whole
     problem's: a 7-row program of a few hundred columns
-    instead of all n (about 3,000 cycles of a 52-block data set), with the same answer."""
+    instead of all n (about 3,000 cycles of a 52-block data set), with the same answer. A
+    restricted problem HiGHS does not solve (numerical trouble: each one is feasible and
+    bounded) falls back to the feasibility program over every state
+    (`_feasibility_residual`)."""
     s = np.asarray(states, dtype=float)
     x = np.asarray(query, dtype=float)
     n, d = s.shape
@@ -312,8 +316,8 @@ def hull_residual(
         a_eq = np.block([[s[cols].T, eye, -eye], [np.ones((1, m)), np.zeros((1, 2 * d))]])
         cost = np.concatenate([np.zeros(m), np.ones(2 * d)])
         res = linprog(cost, A_eq=a_eq, b_eq=b_eq, bounds=(0, None), method="highs")
-        if res.status != 0:
-            raise RuntimeError(f"hull test: the linear program failed ({res.message})")
+        if res.status != 0:  # numerical trouble in a program that is always feasible
+            return _feasibility_residual(s, x)
         if res.fun <= settle_below or m >= n:
             return max(float(res.fun), 0.0)
         y = np.asarray(res.eqlin.marginals, dtype=float)
@@ -324,6 +328,19 @@ def hull_residual(
             return max(float(res.fun), 0.0)
         pick = worst[np.argsort(-priced[worst], kind="stable")[:HULL_START]]
         cols = np.union1d(cols, pick).astype(np.int64)
+
+
+def _feasibility_residual(states: FloatArray, query: FloatArray) -> float:
+    """The fallback of `hull_residual` when HiGHS does not solve a restricted problem: the
+    feasibility program over every state (lambda >= 0, sum lambda = 1, states^T lambda =
+    query), 0.0 when it finds a convex combination, inf otherwise (no residual is known, so
+    the query counts as outside: what the hull test answered before column generation)."""
+    n = states.shape[0]
+    a_eq = np.vstack([states.T, np.ones((1, n))])
+    res = linprog(
+        np.zeros(n), A_eq=a_eq, b_eq=np.append(query, 1.0), bounds=(0, None), method="highs"
+    )
+    return 0.0 if res.status == 0 else float("inf")
 
 
 @dataclass(frozen=True)

@@ -123,3 +123,35 @@ def test_recommend_refuses_a_bad_state_or_inadmissible_parameters(state, params,
         model.recommend(np.array(state, float), np.array(params, float))
     a = model.recommend(np.zeros(6), np.array([0.5, 11.0, 60.0]))  # on the upper bounds
     assert np.all(np.isfinite(a)) and np.all(a <= 0)
+
+
+def test_the_first_training_of_a_process_runs_every_blas_on_one_thread():
+    """In a fresh interpreter the solver stack is imported inside train: its BLAS libraries
+    (SciPy's, SCS's) must be limited from the first training on, not from the second."""
+    import os
+    import subprocess
+    import sys
+
+    code = """
+import numpy as np
+from threadpoolctl import threadpool_info
+import elsa_hitl.learn.opi.model as M
+from elsa_hitl.learn.config import OPIConfig
+from tests.learn.synthetic import random_set
+seen = []
+real = M.policy_iteration
+def spy(*args):
+    seen.append(sorted(i["num_threads"] for i in threadpool_info() if i["user_api"] == "blas"))
+    return real(*args)
+M.policy_iteration = spy
+M.train(random_set(np.random.default_rng(1), n_blocks=6), OPIConfig(n_iterations=3))
+libs = [i for i in threadpool_info() if i["user_api"] == "blas"]
+print(len(libs), seen[0])
+"""
+    out = subprocess.run(
+        [sys.executable, "-c", code], capture_output=True, text=True, check=True,
+        env={**os.environ, "OPENBLAS_NUM_THREADS": "2", "OMP_NUM_THREADS": "2"},
+    )  # fmt: skip
+    n_libs, during = out.stdout.strip().split(" ", 1)
+    assert int(n_libs) >= 2  # NumPy's and SciPy's at least
+    assert during == str([1] * int(n_libs))

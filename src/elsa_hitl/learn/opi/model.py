@@ -153,7 +153,11 @@ def _blas(modules: int) -> ThreadpoolController:
     """The process's thread-pool libraries (threadpoolctl's scan of the loaded shared
     libraries, about 2.5 ms: more than a tenth of a small training run, which the
     closed-loop study and the calibration repeat thousands of times). Keyed on the number of
-    imported modules, so that an import that loads another BLAS makes a new scan."""
+    imported modules, so that an import that loads another BLAS makes a new scan; `train`
+    imports the solver stack (cvxpy, which loads SciPy's and SCS's OpenBLAS) before it asks,
+    so that the first training of a process limits them too (it did not before: they were
+    loaded inside the limit's scope, and a library loaded by other means than an import
+    would still be missed)."""
     return ThreadpoolController()
 
 
@@ -177,6 +181,8 @@ def train(
     fresh_evaluation_problems()
     norm = normalisers or fit_normalisers(data, config)
     cm = costs or cost_model(data, norm, config)
+    import cvxpy  # noqa: F401  (the solvers load SciPy's and SCS's BLAS: before the scan)
+
     with _blas(len(sys.modules)).limit(limits=1, user_api="blas"):
         history = policy_iteration(data, norm, cm, config)
     return OPIModel(

@@ -80,9 +80,10 @@ def timed_repro(
 
 def main() -> None:
     env = dict(os.environ)
-    env["PATH"] = f"{Path(sys.executable).parent}{os.pathsep}{env['PATH']}"
+    venv_bin = Path(sys.executable).absolute().parent  # the venv's, not its interpreter's
+    env["PATH"] = f"{venv_bin}{os.pathsep}{env['PATH']}"
     env.pop("ELSA_HITL_ROOT", None)
-    dvc = str(Path(sys.executable).parent / "dvc")
+    dvc = str(venv_bin / "dvc")  # absolute: the runs' working folder is the clone
     with tempfile.TemporaryDirectory() as tmp:
         clone = Path(tmp) / "elsa-hitl"
         subprocess.run(["git", "clone", "-q", str(ROOT), str(clone)], check=True)

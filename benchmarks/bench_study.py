@@ -44,7 +44,7 @@ def children_cpu() -> float:
 
 def timed_repro(clone: Path, env: dict[str, str]) -> list[tuple[str, float]]:
     """(stage, seconds) of `dvc repro cohort closed_loop` in `clone`, in the order run."""
-    dvc = str(Path(sys.executable).parent / "dvc")
+    dvc = str(Path(sys.executable).absolute().parent / "dvc")  # the clone is the working folder
     marks: list[tuple[str, float]] = []
     with subprocess.Popen(
         [dvc, "repro", "cohort", "closed_loop"],
@@ -75,7 +75,7 @@ def main() -> None:
     ap.add_argument("--commits", default="HEAD", help="comma-separated commits to time")
     args = ap.parse_args()
     env = dict(os.environ)
-    env["PATH"] = f"{Path(sys.executable).parent}{os.pathsep}{env['PATH']}"
+    env["PATH"] = f"{Path(sys.executable).absolute().parent}{os.pathsep}{env['PATH']}"
     commits = [c.strip() for c in args.commits.split(",") if c.strip()]
     totals: dict[str, list[float]] = {c: [] for c in commits}
     cpus: dict[str, list[float]] = {c: [] for c in commits}

@@ -16,15 +16,14 @@ Usage: python benchmarks/bench_repro.py   (commit first: the clone is of HEAD)
 from __future__ import annotations
 
 import os
-import re
 import subprocess
 import sys
 import tempfile
-import time
 from pathlib import Path
 
+from dvc_stages import timed_repro
+
 ROOT = Path(__file__).resolve().parents[1]
-STAGE = re.compile(r"^Running stage '([^']+)':")
 
 GROUPS = {
     "thesis pipeline": (
@@ -45,37 +44,6 @@ def group_of(stage: str) -> str:
         if base in members:
             return name
     return OTHER
-
-
-def timed_repro(
-    clone: Path, env: dict[str, str], dvc: str
-) -> tuple[float, list[tuple[str, float]]]:
-    """(wall seconds, [(stage, seconds)]) of one `dvc repro` in the clone; raises with the
-    output's tail when it fails."""
-    start = time.perf_counter()
-    stages: list[tuple[str, float]] = []
-    current, since = "", start
-    lines: list[str] = []
-    with subprocess.Popen(
-        [dvc, "repro"], cwd=clone, env=env, stdout=subprocess.PIPE, stderr=subprocess.STDOUT,
-        text=True, bufsize=1,
-    ) as proc:  # fmt: skip
-        assert proc.stdout is not None
-        for line in proc.stdout:
-            lines.append(line)
-            found = STAGE.match(line)
-            if found:
-                now = time.perf_counter()
-                if current:
-                    stages.append((current, now - since))
-                current, since = found.group(1), now
-        code = proc.wait()
-    end = time.perf_counter()
-    if current:
-        stages.append((current, end - since))
-    if code != 0:
-        raise RuntimeError(f"dvc repro failed ({code}):\n{''.join(lines[-40:])}")
-    return end - start, stages
 
 
 def main() -> None:

@@ -21,52 +21,23 @@ from __future__ import annotations
 
 import argparse
 import os
-import re
 import resource
 import subprocess
 import sys
 import tempfile
-import time
 from pathlib import Path
 
 import yaml
+from dvc_stages import timed_repro
 
 ROOT = Path(__file__).resolve().parents[1]
 TARGET_S = 300.0
-STAGE_LINE = re.compile(r"Running stage '([^']+)'")
 
 
 def children_cpu() -> float:
     """User + system CPU seconds of this process's waited-for descendants so far."""
     usage = resource.getrusage(resource.RUSAGE_CHILDREN)
     return usage.ru_utime + usage.ru_stime
-
-
-def timed_repro(clone: Path, env: dict[str, str]) -> list[tuple[str, float]]:
-    """(stage, seconds) of `dvc repro cohort closed_loop` in `clone`, in the order run."""
-    dvc = str(Path(sys.executable).absolute().parent / "dvc")  # the clone is the working folder
-    marks: list[tuple[str, float]] = []
-    with subprocess.Popen(
-        [dvc, "repro", "cohort", "closed_loop"],
-        cwd=clone,
-        env=env,
-        stdout=subprocess.PIPE,
-        stderr=subprocess.STDOUT,
-        text=True,
-    ) as proc:
-        assert proc.stdout is not None
-        tail: list[str] = []
-        for line in proc.stdout:
-            tail = [*tail, line][-40:]
-            found = STAGE_LINE.search(line)
-            if found:
-                marks.append((found.group(1), time.perf_counter()))
-                print(f"  {found.group(1)} ...", flush=True)
-        end = time.perf_counter()
-    if proc.returncode != 0:
-        raise SystemExit(f"dvc repro failed ({proc.returncode}):\n{''.join(tail)}")
-    stops = [t for _, t in marks[1:]] + [end]
-    return [(name, stop - start) for (name, start), stop in zip(marks, stops, strict=True)]
 
 
 def main() -> None:
@@ -106,7 +77,8 @@ def study_seconds(commit: str, r: int, repeats: int, env: dict[str, str]) -> flo
         subprocess.run(["git", "-C", str(clone), "checkout", "-q", commit], check=True)
         env = {**env, "ELSA_HITL_ROOT": str(clone)}
         print(f"{commit}, run {r + 1} of {repeats}: dvc repro cohort closed_loop", flush=True)
-        stages = timed_repro(clone, env)
+        dvc = str(Path(sys.executable).absolute().parent / "dvc")  # the clone is the working folder
+        _, stages = timed_repro(clone, env, dvc, ("cohort", "closed_loop"), echo=True)
         study = [(name, s) for name, s in stages if name != "code"]
         names = {name for name, _ in study}
         # the study's stages as the clone's dvc.yaml defines them: cohort, closed_loop@<item>

@@ -68,6 +68,21 @@ def test_the_hull_test_agrees_with_scipys_hull_in_two_dimensions():
         assert cov.inside_hull(q) == inside
 
 
+def test_a_coverage_keeps_read_only_copies_of_its_data():
+    """The hull index is kept per coverage, so its states cannot change under it: they are
+    a read-only copy (an edit raises), and the caller's array stays writable and its own."""
+    pts = np.array([[0.0, 0.0], [1.0, 0.0], [0.0, 1.0]])
+    cov = Coverage(pts, np.zeros((1, 3)), pts[:1], np.zeros((4, 2)), np.ones(3))
+    assert cov.inside_hull(np.array([0.2, 0.2]))
+    with pytest.raises(ValueError, match="read-only"):
+        cov.states[0, 0] = 5.0
+    pts[0, 0] = 5.0  # the caller's array is not the coverage's
+    np.testing.assert_array_equal(cov.states[0], [0.0, 0.0])
+    assert cov.inside_hull(np.array([0.2, 0.2])) and not cov.inside_hull(np.array([2.0, 0.2]))
+    for name in ("block_params", "block_states", "dynamics", "action_scale"):
+        assert not getattr(cov, name).flags.writeable
+
+
 def _full_residual(states, q):
     """min ||states^T lambda - q||_1 over the simplex, every state a column (no generation)."""
     n, d = states.shape

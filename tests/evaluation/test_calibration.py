@@ -375,3 +375,31 @@ def test_acceptance_tests_each_target_on_its_band():
     }
     with pytest.raises(ValueError, match="no row 'd_plant'"):
         acceptance(pd.DataFrame(rows[1:]))
+
+
+def test_the_pools_workers_start_with_the_clusters_allocator_settings(monkeypatch):
+    """calibrate_cohort's worker processes are started like the study's cluster workers
+    (study.worker_start) and run study.worker_malloc first (the allocator settings a forked
+    process does not take from its environment)."""
+    import multiprocessing
+
+    from elsa_hitl.evaluation import calibration
+    from elsa_hitl.evaluation.study import worker_malloc, worker_start
+
+    seen: dict[str, object] = {}
+
+    class Started(Exception):
+        pass
+
+    def pool(**kwargs: object) -> None:
+        seen.update(kwargs)
+        raise Started
+
+    monkeypatch.setattr(calibration, "ProcessPoolExecutor", pool)
+    with pytest.raises(Started):
+        calibration.calibrate_cohort(2, 1, CalibrationSettings(), workers=2, progress=False)
+    assert seen["initializer"] is worker_malloc and seen["max_workers"] == 2
+    ctx = seen["mp_context"]
+    assert ctx.get_start_method() == multiprocessing.get_context(worker_start()).get_start_method()
+    # and mallopt takes both settings in a process of this platform (glibc)
+    assert set(worker_malloc().values()) <= {1}

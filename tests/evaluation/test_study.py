@@ -15,11 +15,11 @@ from elsa_hitl.evaluation.study import (
     WORKER_MALLOC,
     WORKER_START,
     ClosedLoopSettings,
-    _worker_malloc,
     open_client,
     run_dataset_size,
     run_study,
     settings_from_params,
+    worker_malloc,
     worker_start,
 )
 from tests.conftest import ROOT
@@ -140,7 +140,7 @@ def test_local_cluster_workers_reuse_freed_memory() -> None:
         faults = list(client.run(_faults_of_temporaries).values())
         forked = list(client.run(_forked).values())
         if worker_start() == "fork":
-            assert list(client.run(_worker_malloc).values()) == [{key: 1 for key in WORKER_MALLOC}]
+            assert list(client.run(worker_malloc).values()) == [{key: 1 for key in WORKER_MALLOC}]
     assert forked == [worker_start() == "fork"]
     assert faults[0] < 500, faults
 

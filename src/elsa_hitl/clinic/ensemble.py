@@ -219,6 +219,13 @@ HULL_TOL = 1e-9
 on the default data, whose largest |s| is about 154 deg/s): about the linear program's own
 precision, far below any feature's measurement resolution."""
 
+
+def hull_tolerance(states: FloatArray) -> float:
+    """The residual below which a query counts as inside the hull of the states (n, d):
+    HULL_TOL x max(1, the states' largest magnitude), in the states' units."""
+    return HULL_TOL * max(1.0, float(np.max(np.abs(states), initial=0.0)))
+
+
 HULL_START = 64
 """Columns of the first restricted problem of `hull_residual` (extreme states along fixed
 directions and the states nearest the query); each further round adds up to this many."""
@@ -293,13 +300,12 @@ def hull_residual(
     with slacks u, v >= 0 (residual u - v, cost sum u + v) is solved on a subset J of the
     states (HiGHS; J starts as the index's extremes and the HULL_START states nearest the query,
     standardised); its duals (y, y0) price every state, reduced cost -(y . s_j + y0), and the
-    states whose reduced cost is below -HULL_TOL x the states' largest magnitude join J (the
-    most negative HULL_START at a time) until none is left, when J's optimum is the whole
-    problem's: a 7-row program of a few hundred columns
-    instead of all n (about 3,000 cycles of a 52-block data set), with the same answer. A
-    restricted problem HiGHS does not solve (numerical trouble: each one is feasible and
-    bounded) falls back to the feasibility program over every state
-    (`_feasibility_residual`)."""
+    states whose reduced cost is below -`hull_tolerance` join J (the most negative
+    HULL_START at a time) until none is left, when J's optimum is the whole problem's: a
+    7-row program of a few hundred columns instead of all n (about 3,000 cycles of a
+    52-block data set), with the same answer. A restricted problem HiGHS does not solve
+    (numerical trouble: each one is feasible and bounded) falls back to the feasibility
+    program over every state (`_feasibility_residual`)."""
     s = np.asarray(states, dtype=float)
     x = np.asarray(query, dtype=float)
     n, d = s.shape
@@ -310,7 +316,7 @@ def hull_residual(
     cols = np.union1d(extremes, near).astype(np.int64)
     eye = np.eye(d)
     b_eq = np.append(x, 1.0)
-    tol = HULL_TOL * max(1.0, float(np.max(np.abs(s))))
+    tol = hull_tolerance(s)
     while True:
         m = len(cols)
         a_eq = np.block([[s[cols].T, eye, -eye], [np.ones((1, m)), np.zeros((1, 2 * d))]])
@@ -358,6 +364,14 @@ class Coverage:
     action_scale: FloatArray
     """The model's action normaliser (3,), physical units (half of each parameter's range)."""
 
+    def __post_init__(self) -> None:
+        # read-only float copies: the hull index is computed once per coverage and kept
+        # (`_hull`), so the states must not change under it; an edit raises instead
+        for name in ("states", "block_params", "block_states", "dynamics", "action_scale"):
+            value = np.array(getattr(self, name), dtype=float)
+            value.setflags(write=False)
+            object.__setattr__(self, name, value)
+
     @classmethod
     def of(cls, data: TransitionSet, action_scale: FloatArray) -> Coverage:
         """The coverage of a training set for a model with this action normaliser."""
@@ -383,7 +397,7 @@ class Coverage:
         (to `HULL_TOL` x the states' largest magnitude), an exact linear program
         (`hull_residual`, solved by column generation)."""
         x = np.asarray(state, float)
-        limit = HULL_TOL * max(1.0, float(np.max(np.abs(self.states), initial=0.0)))
+        limit = hull_tolerance(self.states)
         if self._hull.lower_bound(x) > limit:  # separated along one of the fixed directions
             return False
         return hull_residual(self.states, x, self._hull, limit) <= limit

@@ -671,10 +671,13 @@ def calibrate_cohort(
             results += _cohort_task(c, participants, cohort_seed, settings)
             bar.update(len(c))
     else:
-        from elsa_hitl.evaluation.study import worker_start
+        from elsa_hitl.evaluation.study import worker_malloc, worker_start
 
-        ctx = multiprocessing.get_context(worker_start())  # as the study's cluster starts workers
-        with ProcessPoolExecutor(max_workers=workers, mp_context=ctx) as pool:
+        # started as the study's cluster starts its workers, with its allocator settings
+        ctx = multiprocessing.get_context(worker_start())
+        with ProcessPoolExecutor(
+            max_workers=workers, mp_context=ctx, initializer=worker_malloc
+        ) as pool:
             futures = {
                 pool.submit(_cohort_task, c, participants, cohort_seed, settings): c for c in chunks
             }

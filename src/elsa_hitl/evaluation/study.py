@@ -314,7 +314,7 @@ The tasks never rely on state inherited this way: each rebuilds its world, strea
 thread limits, so the numbers are those of spawned workers (tests/evaluation/test_study.py).
 Elsewhere (macOS: system libraries that are not safe to fork) workers are spawned. A forked
 worker inherits the allocator this process started with, so `WORKER_MALLOC` is applied to it
-with mallopt (`_worker_malloc`) instead of through its environment. Forking a process that
+with mallopt (`worker_malloc`) instead of through its environment. Forking a process that
 runs threads (a Jupyter kernel's, the cluster's event loop) is what Dask itself avoids by
 default: distributed resets its own locks in a forked worker and no stage has hung here,
 but should a cluster ever hang while it starts, ELSA_HITL_WORKER_START=spawn is the switch
@@ -346,9 +346,10 @@ _MALLOPT = {"MALLOC_TRIM_THRESHOLD_": -1, "MALLOC_MMAP_THRESHOLD_": -3}
 """glibc's mallopt parameter numbers (M_TRIM_THRESHOLD, M_MMAP_THRESHOLD) of WORKER_MALLOC."""
 
 
-def _worker_malloc() -> dict[str, int]:
-    """Set `WORKER_MALLOC` in this (forked worker) process with glibc's mallopt, the same
-    parameters its environment variables set when a process starts. Returns mallopt's result
+def worker_malloc() -> dict[str, int]:
+    """Set `WORKER_MALLOC` in this worker process with glibc's mallopt, the same parameters
+    its environment variables set when a process starts (the LocalCluster's forked workers,
+    `client.run`; the calibration's process pool, as its initializer). Returns mallopt's result
     per variable (1: set); {} where the C library has no mallopt (not glibc): the numbers do
     not depend on it, only where memory comes from."""
     import ctypes
@@ -431,7 +432,7 @@ def open_client(scheduler: str = "", workers: int = 2, processes: bool = True) -
             Client(cluster) as client,  # type: ignore[no-untyped-call]
         ):
             if processes and method != "spawn":  # forked from this process or a server
-                client.run(_worker_malloc)
+                client.run(worker_malloc)
             yield client
     finally:
         if not tracker_was_running and _resource_tracker_running():

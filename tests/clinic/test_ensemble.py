@@ -1,5 +1,8 @@
 """The bootstrap ensemble and the training data's coverage."""
 
+import pickle
+from copy import deepcopy
+
 import numpy as np
 import pytest
 from scipy.optimize import linprog
@@ -81,6 +84,12 @@ def test_a_coverage_keeps_read_only_copies_of_its_data():
     assert cov.inside_hull(np.array([0.2, 0.2])) and not cov.inside_hull(np.array([2.0, 0.2]))
     for name in ("block_params", "block_states", "dynamics", "action_scale"):
         assert not getattr(cov, name).flags.writeable
+    # a pickled copy (what a worker process hands back) and a deep copy stay read-only and
+    # do not carry the original's hull index
+    for copy in (pickle.loads(pickle.dumps(cov)), deepcopy(cov)):
+        assert "_hull" not in vars(copy) and not copy.states.flags.writeable
+        np.testing.assert_array_equal(copy.states, cov.states)
+        assert copy.inside_hull(np.array([0.2, 0.2])) and not copy.inside_hull(np.array([2.0, 0.2]))
 
 
 def _full_residual(states, q):

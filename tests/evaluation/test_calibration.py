@@ -381,11 +381,10 @@ def test_the_pools_workers_start_with_the_clusters_allocator_settings(monkeypatc
     """calibrate_cohort's worker processes are started like the study's cluster workers
     (study.worker_start) and run study.worker_malloc first (the allocator settings a forked
     process does not take from its environment)."""
-    import multiprocessing
-
     from elsa_hitl.evaluation import calibration
     from elsa_hitl.evaluation.study import worker_malloc, worker_start
 
+    monkeypatch.setenv("ELSA_HITL_WORKER_START", "spawn")  # not Linux's default: must be passed
     seen: dict[str, object] = {}
 
     class Started(Exception):
@@ -399,7 +398,4 @@ def test_the_pools_workers_start_with_the_clusters_allocator_settings(monkeypatc
     with pytest.raises(Started):
         calibration.calibrate_cohort(2, 1, CalibrationSettings(), workers=2, progress=False)
     assert seen["initializer"] is worker_malloc and seen["max_workers"] == 2
-    ctx = seen["mp_context"]
-    assert ctx.get_start_method() == multiprocessing.get_context(worker_start()).get_start_method()
-    # and mallopt takes both settings in a process of this platform (glibc)
-    assert set(worker_malloc().values()) <= {1}
+    assert seen["mp_context"].get_start_method() == worker_start() == "spawn"

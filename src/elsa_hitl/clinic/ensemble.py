@@ -372,6 +372,15 @@ class Coverage:
             value.setflags(write=False)
             object.__setattr__(self, name, value)
 
+    def __reduce__(self) -> tuple[type[Coverage], tuple[FloatArray, ...]]:
+        # rebuilt through __init__ (read-only copies again, no kept hull index): a pickled
+        # copy (a worker process's result) would otherwise come back with writable arrays
+        # and the index of the originals
+        return (
+            Coverage,
+            (self.states, self.block_params, self.block_states, self.dynamics, self.action_scale),
+        )
+
     @classmethod
     def of(cls, data: TransitionSet, action_scale: FloatArray) -> Coverage:
         """The coverage of a training set for a model with this action normaliser."""

@@ -17,11 +17,10 @@ from __future__ import annotations
 
 import os
 import subprocess
-import sys
 import tempfile
 from pathlib import Path
 
-from dvc_stages import timed_repro
+from dvc_stages import VENV_BIN, timed_repro
 
 ROOT = Path(__file__).resolve().parents[1]
 
@@ -48,16 +47,14 @@ def group_of(stage: str) -> str:
 
 def main() -> None:
     env = dict(os.environ)
-    venv_bin = Path(sys.executable).absolute().parent  # the venv's, not its interpreter's
-    env["PATH"] = f"{venv_bin}{os.pathsep}{env['PATH']}"
+    env["PATH"] = f"{VENV_BIN}{os.pathsep}{env['PATH']}"
     env.pop("ELSA_HITL_ROOT", None)
-    dvc = str(venv_bin / "dvc")  # absolute: the runs' working folder is the clone
     with tempfile.TemporaryDirectory() as tmp:
         clone = Path(tmp) / "elsa-hitl"
         subprocess.run(["git", "clone", "-q", str(ROOT), str(clone)], check=True)
         env["ELSA_HITL_ROOT"] = str(clone)
-        wall, stages = timed_repro(clone, env, dvc)
-        again, second = timed_repro(clone, env, dvc)
+        wall, stages = timed_repro(clone, env)
+        again, second = timed_repro(clone, env)
         book = (clone / "book" / "_build" / "html" / "intro.html").is_file()
     print(f"{'stage':<40} {'group':<44} {'s':>6}")
     for stage, seconds in stages:

@@ -23,12 +23,11 @@ import argparse
 import os
 import resource
 import subprocess
-import sys
 import tempfile
 from pathlib import Path
 
 import yaml
-from dvc_stages import timed_repro
+from dvc_stages import VENV_BIN, timed_repro
 
 ROOT = Path(__file__).resolve().parents[1]
 TARGET_S = 300.0
@@ -46,7 +45,7 @@ def main() -> None:
     ap.add_argument("--commits", default="HEAD", help="comma-separated commits to time")
     args = ap.parse_args()
     env = dict(os.environ)
-    env["PATH"] = f"{Path(sys.executable).absolute().parent}{os.pathsep}{env['PATH']}"
+    env["PATH"] = f"{VENV_BIN}{os.pathsep}{env['PATH']}"
     commits = [c.strip() for c in args.commits.split(",") if c.strip()]
     totals: dict[str, list[float]] = {c: [] for c in commits}
     cpus: dict[str, list[float]] = {c: [] for c in commits}
@@ -77,8 +76,7 @@ def study_seconds(commit: str, r: int, repeats: int, env: dict[str, str]) -> flo
         subprocess.run(["git", "-C", str(clone), "checkout", "-q", commit], check=True)
         env = {**env, "ELSA_HITL_ROOT": str(clone)}
         print(f"{commit}, run {r + 1} of {repeats}: dvc repro cohort closed_loop", flush=True)
-        dvc = str(Path(sys.executable).absolute().parent / "dvc")  # the clone is the working folder
-        _, stages = timed_repro(clone, env, dvc, ("cohort", "closed_loop"), echo=True)
+        _, stages = timed_repro(clone, env, ("cohort", "closed_loop"), echo=True)
         study = [(name, s) for name, s in stages if name != "code"]
         names = {name for name, _ in study}
         # the study's stages as the clone's dvc.yaml defines them: cohort, closed_loop@<item>

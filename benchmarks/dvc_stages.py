@@ -6,28 +6,31 @@ from __future__ import annotations
 
 import re
 import subprocess
+import sys
 import time
 from collections.abc import Sequence
 from pathlib import Path
 
 STAGE_LINE = re.compile(r"^Running stage '([^']+)':")
+VENV_BIN = Path(sys.executable).absolute().parent
+"""The running environment's bin folder (the venv's, not its interpreter's): its dvc runs
+the repro, by an absolute path, since the clone is the working folder."""
 
 
 def timed_repro(
     clone: Path,
     env: dict[str, str],
-    dvc: str,
     targets: Sequence[str] = (),
     echo: bool = False,
 ) -> tuple[float, list[tuple[str, float]]]:
     """(wall seconds, [(stage, seconds)] in the order run) of `dvc repro [targets]` in the
-    clone, `dvc` an absolute path (the clone is the working folder); `echo` prints each stage's
+    clone, with the environment's dvc (`VENV_BIN`); `echo` prints each stage's
     name as it starts. Raises SystemExit with the output's last 40 lines when it fails."""
     start = time.perf_counter()
     marks: list[tuple[str, float]] = []
     tail: list[str] = []
     with subprocess.Popen(
-        [dvc, "repro", *targets],
+        [str(VENV_BIN / "dvc"), "repro", *targets],
         cwd=clone,
         env=env,
         stdout=subprocess.PIPE,
